@@ -1,0 +1,113 @@
+//! The learning agents: RILI and its baselines LILI, SILI, SAC and Oracle, in burn.
+//!
+//! All share one soft actor-critic learner ([`sac`]); they differ in what the policy is
+//! conditioned on and in the representation trained beside it ([`rili`], [`lili`]). The
+//! numbers are those of `spec/agents.md`; every one is a field of [`AgentConfig`].
+
+pub mod agent;
+pub mod checkpoint;
+pub mod lili;
+pub mod memory;
+pub mod nets;
+pub mod rili;
+pub mod sac;
+
+use std::fmt;
+
+use burn::config::Config;
+
+pub use agent::{Agent, Losses, Mode, Plan};
+pub use memory::{Interaction, Memory};
+
+/// The learning methods.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// RILI: latent strategy and strategy dynamics, then SAC on `[s, ẑ, σ, p]`.
+    Rili,
+    /// LILI: one fixed partner model, SAC on `[s, z]`.
+    Lili,
+    /// SILI: LILI plus a reward for keeping the partner's strategy stable.
+    Sili,
+    /// SAC on the state alone.
+    Sac,
+    /// SAC that also sees the partner's true strategy.
+    Oracle,
+}
+
+impl Method {
+    /// All five, in the paper's order.
+    pub const ALL: [Method; 5] = [Self::Rili, Self::Lili, Self::Sili, Self::Sac, Self::Oracle];
+
+    /// The name used on the command line and in checkpoints.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rili => "rili",
+            Self::Lili => "lili",
+            Self::Sili => "sili",
+            Self::Sac => "sac",
+            Self::Oracle => "oracle",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Every hyper-parameter of the agents; the defaults are the spec's. Saved with each checkpoint.
+#[derive(Config, Debug, PartialEq)]
+pub struct AgentConfig {
+    /// Size of a strategy z.
+    #[config(default = 10)]
+    pub z_dim: usize,
+    /// Size of a dynamics p (RILI).
+    #[config(default = 10)]
+    pub p_dim: usize,
+    /// Hidden width of the representation networks (two tanh layers).
+    #[config(default = 64)]
+    pub rep_hidden: usize,
+    /// Hidden width of actor and critics (two ReLU layers).
+    #[config(default = 256)]
+    pub sac_hidden: usize,
+    /// Windows per update; SAC trains on every step of their last interaction.
+    #[config(default = 50)]
+    pub batch_windows: usize,
+    /// Adam learning rate of the representation.
+    #[config(default = 1e-3)]
+    pub rep_lr: f64,
+    /// Adam learning rate of actor and critics.
+    #[config(default = 3e-4)]
+    pub sac_lr: f64,
+    /// Discount per timestep (never cut at an interaction boundary).
+    #[config(default = 0.99)]
+    pub gamma: f64,
+    /// Polyak factor of the target critics, applied every update.
+    #[config(default = 0.005)]
+    pub tau: f64,
+    /// Fixed entropy weight α.
+    #[config(default = 0.2)]
+    pub alpha: f64,
+    /// Interactions of uniformly random actions at the start of a run from scratch.
+    #[config(default = 300)]
+    pub random_interactions: u64,
+    /// Learning starts once more than this many interactions are stored.
+    #[config(default = 50)]
+    pub learn_after: usize,
+    /// SILI: weight β of the stability term in `(1 − β)·r − β·w·‖z' − z‖`.
+    #[config(default = 0.5)]
+    pub sili_beta: f64,
+    /// SILI: scale w of the stability term (the task's reward scale, so both are of one order).
+    #[config(default = 100.0)]
+    pub sili_scale: f64,
+    /// Seed of the initial weights.
+    #[config(default = 0)]
+    pub seed: u64,
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,453 @@
+//! One agent interface for every caller: `latent`/`act`/`plan`, `observe`, `update`.
+
+use burn::module::Module;
+use burn::prelude::*;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use super::lili::{self, Lili, LiliNets, PairBatch};
+use super::memory::{Interaction, Memory};
+use super::nets::{cpu_device, matrix, normal_vec, values};
+use super::rili::{self, Rili, RiliNets, WindowBatch};
+use super::sac::{Sac, SacLosses, SacSettings, Transitions};
+use super::{AgentConfig, Method};
+use crate::envs::{EnvSpec, HORIZON};
+
+/// How `act` chooses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// The training schedule: uniform random while exploring, then sampled from the policy.
+    Explore,
+    /// Always sampled from the policy.
+    Sample,
+    /// The policy's mean action, `bound · tanh(μ)`.
+    Greedy,
+}
+
+/// The losses of one update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Losses {
+    /// The representation loss before the step (absent for SAC and Oracle).
+    pub representation: Option<f32>,
+    /// SAC's losses.
+    pub sac: SacLosses,
+}
+
+/// A whole interaction planned ahead: the latent, then every action and state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The latent held for the interaction.
+    pub latent: Vec<f32>,
+    /// The ego's states: `(H + 1) × state_dim`, home first.
+    pub states: Vec<f32>,
+    /// The actions: `H × action_dim`.
+    pub actions: Vec<f32>,
+}
+
+/// The representation beside SAC.
+pub(super) enum Representation {
+    None,
+    Rili(Rili),
+    Lili(Lili),
+}
+
+/// A learning agent: SAC plus the representation of its method, and its replay memory.
+pub struct Agent {
+    pub(super) method: Method,
+    pub(super) env: String,
+    pub(super) spec: EnvSpec,
+    pub(super) config: AgentConfig,
+    pub(super) sac: Sac,
+    pub(super) rep: Representation,
+    pub(super) memory: Memory,
+    pub(super) updates: u64,
+    pub(super) interactions_seen: u64,
+    pub(super) device: Device,
+}
+
+impl Agent {
+    /// A fresh agent of `method` for the environment `spec`.
+    pub fn new(method: Method, spec: &EnvSpec, config: AgentConfig) -> Self {
+        let device = cpu_device();
+        let mut rng = StdRng::seed_from_u64(config.seed);
+        let (s, z) = (spec.state_dim, config.z_dim);
+        let rep = match method {
+            Method::Rili => Representation::Rili(Rili::new(
+                RiliNets::new(
+                    s,
+                    HORIZON,
+                    z,
+                    config.p_dim,
+                    config.rep_hidden,
+                    &mut rng,
+                    &device,
+                ),
+                config.rep_lr,
+            )),
+            Method::Lili | Method::Sili => Representation::Lili(Lili::new(
+                LiliNets::new(s, HORIZON, z, config.rep_hidden, &mut rng, &device),
+                config.rep_lr,
+            )),
+            Method::Sac | Method::Oracle => Representation::None,
+        };
+        let latent_dim = latent_dim(method, &config);
+        let oracle_dim = if method == Method::Oracle {
+            spec.oracle_dim
+        } else {
+            0
+        };
+        let settings = SacSettings {
+            hidden: config.sac_hidden,
+            lr: config.sac_lr,
+            gamma: config.gamma as f32,
+            tau: config.tau,
+            alpha: config.alpha as f32,
+        };
+        let sac = Sac::new(
+            s + latent_dim + oracle_dim,
+            spec.action_dim,
+            spec.action_bound,
+            settings,
+            &mut rng,
+            &device,
+        );
+        let window = match method {
+            Method::Rili => rili::WINDOW,
+            Method::Lili | Method::Sili => lili::WINDOW,
+            Method::Sac | Method::Oracle => 1,
+        };
+        Self {
+            method,
+            env: spec.name.to_string(),
+            spec: spec.clone(),
+            config,
+            sac,
+            rep,
+            memory: Memory::new(window),
+            updates: 0,
+            interactions_seen: 0,
+            device,
+        }
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// The environment the agent was built for.
+    pub fn env_name(&self) -> &str {
+        &self.env
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    /// Learning updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Interactions observed so far (over every stream).
+    pub fn interactions_seen(&self) -> u64 {
+        self.interactions_seen
+    }
+
+    /// The replay memory.
+    pub fn memory(&self) -> &Memory {
+        &self.memory
+    }
+
+    /// Replaces the replay memory (after a restart, rebuilt from stored interactions).
+    pub fn set_memory(&mut self, memory: Memory) {
+        assert_eq!(
+            memory.window(),
+            self.memory.window(),
+            "memory of another method"
+        );
+        self.memory = memory;
+    }
+
+    /// Size of the latent the policy sees (0 for SAC and Oracle).
+    pub fn latent_dim(&self) -> usize {
+        latent_dim(self.method, &self.config)
+    }
+
+    /// How many past interactions the latent is computed from.
+    pub fn history_len(&self) -> usize {
+        match self.method {
+            Method::Rili => rili::HISTORY,
+            Method::Lili | Method::Sili => 1,
+            Method::Sac | Method::Oracle => 0,
+        }
+    }
+
+    /// True while actions are uniformly random under [`Mode::Explore`].
+    pub fn exploring(&self) -> bool {
+        self.interactions_seen < self.config.random_interactions
+    }
+
+    /// The latent for the next interaction from the partner's recent history (oldest first).
+    ///
+    /// Zeros until [`Agent::history_len`] interactions exist.
+    pub fn latent(&self, history: &[Interaction], rng: &mut StdRng) -> Vec<f32> {
+        let k = self.history_len();
+        if k == 0 {
+            return Vec::new();
+        }
+        if history.len() < k {
+            return vec![0.0; self.latent_dim()];
+        }
+        let recent = &history[history.len() - k..];
+        let mut taus = Vec::new();
+        for i in recent {
+            i.tau_into(&mut taus);
+        }
+        let inner = self.device.clone().inner();
+        let taus = matrix(taus.clone(), k, taus.len() / k, &inner);
+        match &self.rep {
+            Representation::Rili(r) => {
+                let nets = r.nets.valid();
+                let z = nets.strategies(taus);
+                let zd = z.dims()[1];
+                values(nets.latents(z.reshape([1, k, zd]), rng))
+            }
+            Representation::Lili(l) => values(l.nets.valid().encode(taus)),
+            Representation::None => unreachable!("methods without a latent return early"),
+        }
+    }
+
+    /// One action for the current state, the interaction's latent and the Oracle's view.
+    pub fn act(
+        &self,
+        state: &[f32],
+        latent: &[f32],
+        oracle: &[f32],
+        mode: Mode,
+        rng: &mut StdRng,
+    ) -> Vec<f32> {
+        let a = self.spec.action_dim;
+        if mode == Mode::Explore && self.exploring() {
+            let b = self.spec.action_bound;
+            return (0..a).map(|_| rng.random_range(-b..=b)).collect();
+        }
+        let mut obs = Vec::with_capacity(self.sac.obs_dim());
+        obs.extend_from_slice(state);
+        obs.extend_from_slice(latent);
+        if self.method == Method::Oracle {
+            obs.extend_from_slice(oracle);
+        }
+        match mode {
+            Mode::Greedy => self.sac.act(&obs, None),
+            Mode::Explore | Mode::Sample => self.sac.act(&obs, Some(&normal_vec(a, rng))),
+        }
+    }
+
+    /// Plans a whole interaction before it starts (the study server stores this plan before
+    /// the participant chooses). `transition` is the ego's own motion, `(state, action) -> state`.
+    ///
+    /// Not for the Oracle, whose view of the partner can change within an interaction.
+    pub fn plan(
+        &self,
+        history: &[Interaction],
+        transition: impl Fn(&[f32], &[f32]) -> Vec<f32>,
+        mode: Mode,
+        rng: &mut StdRng,
+    ) -> Plan {
+        assert_ne!(
+            self.method,
+            Method::Oracle,
+            "the Oracle cannot plan without the partner"
+        );
+        let latent = self.latent(history, rng);
+        let mut state = self.spec.home.clone();
+        let mut states = state.clone();
+        let mut actions = Vec::new();
+        for _ in 0..HORIZON {
+            let a = self.act(&state, &latent, &[], mode, rng);
+            state = transition(&state, &a);
+            states.extend_from_slice(&state);
+            actions.extend_from_slice(&a);
+        }
+        Plan {
+            latent,
+            states,
+            actions,
+        }
+    }
+
+    /// Stores a finished interaction at the end of `stream` (one partner's sequence).
+    pub fn observe(&mut self, stream: u64, interaction: Interaction) {
+        assert_eq!(
+            interaction.len(),
+            HORIZON,
+            "interactions have {HORIZON} steps"
+        );
+        self.memory.push(stream, interaction);
+        self.interactions_seen += 1;
+    }
+
+    /// True once enough interactions are stored for the schedule's updates.
+    pub fn ready(&self) -> bool {
+        self.memory.len() > self.config.learn_after && self.memory.windows() > 0
+    }
+
+    /// One representation step and one SAC step on freshly sampled windows.
+    ///
+    /// Returns `None`, doing nothing, while the agent is not [`Agent::ready`].
+    pub fn update(&mut self, rng: &mut StdRng) -> Option<Losses> {
+        if !self.ready() {
+            return None;
+        }
+        let windows = self.memory.sample(self.config.batch_windows, rng);
+        let b = windows.len();
+        let inner = self.device.clone().inner();
+        let (representation, latents) = match &mut self.rep {
+            Representation::Rili(r) => {
+                let batch = window_batch(&windows);
+                let loss = r.update(&batch, rng, &self.device);
+                // Latents with the updated networks: interaction 5's from τ1..τ4, the next
+                // interaction's from τ2..τ5.
+                let nets = r.nets.valid();
+                let tau_dim = batch.taus.len() / (b * rili::WINDOW);
+                let z = nets.strategies(matrix(batch.taus, b * rili::WINDOW, tau_dim, &inner));
+                let zd = z.dims()[1];
+                let z = z.reshape([b, rili::WINDOW, zd]);
+                let both = Tensor::cat(
+                    vec![
+                        z.clone().narrow(1, 0, rili::HISTORY),
+                        z.narrow(1, 1, rili::HISTORY),
+                    ],
+                    0,
+                );
+                (Some(loss), values(nets.latents(both, rng)))
+            }
+            Representation::Lili(l) => {
+                let batch = pair_batch(&windows);
+                let loss = l.update(&batch, &self.device);
+                let mut taus = batch.taus;
+                for w in &windows {
+                    w[1].tau_into(&mut taus);
+                }
+                let tau_dim = taus.len() / (2 * b);
+                let z = l.nets.valid().encode(matrix(taus, 2 * b, tau_dim, &inner));
+                (Some(loss), values(z))
+            }
+            Representation::None => (None, Vec::new()),
+        };
+        let transitions = self.transitions(&windows, &latents);
+        let sac = self.sac.update(&transitions, rng);
+        self.updates += 1;
+        Some(Losses {
+            representation,
+            sac,
+        })
+    }
+
+    /// SAC's batch: every step of each window's last interaction. `latents` holds the current
+    /// latent of each window (rows `0..b`), then the next interaction's (rows `b..2b`).
+    pub(super) fn transitions(
+        &self,
+        windows: &[Vec<&Interaction>],
+        latents: &[f32],
+    ) -> Transitions {
+        let (s, a, o) = (
+            self.spec.state_dim,
+            self.spec.action_dim,
+            self.spec.oracle_dim,
+        );
+        let l = self.latent_dim();
+        let b = windows.len();
+        let oracle = self.method == Method::Oracle;
+        let mut t = Transitions::default();
+        for (w, window) in windows.iter().enumerate() {
+            let cur = window.last().expect("windows are never empty");
+            let lat = &latents[w * l..(w + 1) * l];
+            let next_lat = if l > 0 {
+                &latents[(b + w) * l..(b + w + 1) * l]
+            } else {
+                &[][..]
+            };
+            for step in 0..HORIZON {
+                t.obs
+                    .extend_from_slice(&cur.states[step * s..(step + 1) * s]);
+                t.obs.extend_from_slice(lat);
+                if oracle {
+                    t.obs
+                        .extend_from_slice(&cur.oracle[step * o..(step + 1) * o]);
+                }
+                t.actions
+                    .extend_from_slice(&cur.actions[step * a..(step + 1) * a]);
+                let mut r = cur.rewards[step];
+                if step + 1 < HORIZON {
+                    t.next_obs
+                        .extend_from_slice(&cur.states[(step + 1) * s..(step + 2) * s]);
+                    t.next_obs.extend_from_slice(lat);
+                    if oracle {
+                        t.next_obs
+                            .extend_from_slice(&cur.oracle[(step + 1) * o..(step + 2) * o]);
+                    }
+                } else {
+                    // Never cut at the boundary: bootstrap into the next interaction's start.
+                    t.next_obs.extend_from_slice(&self.spec.home);
+                    t.next_obs.extend_from_slice(next_lat);
+                    if oracle {
+                        t.next_obs.extend_from_slice(&cur.next_oracle);
+                    }
+                    if self.method == Method::Sili {
+                        let change = lat
+                            .iter()
+                            .zip(next_lat)
+                            .map(|(x, y)| (x - y) * (x - y))
+                            .sum::<f32>()
+                            .sqrt();
+                        let beta = self.config.sili_beta as f32;
+                        r = (1.0 - beta) * r - beta * self.config.sili_scale as f32 * change;
+                    }
+                }
+                t.rewards.push(r);
+            }
+        }
+        t
+    }
+}
+
+fn latent_dim(method: Method, config: &AgentConfig) -> usize {
+    match method {
+        Method::Rili => 2 * config.z_dim + config.p_dim,
+        Method::Lili | Method::Sili => config.z_dim,
+        Method::Sac | Method::Oracle => 0,
+    }
+}
+
+fn window_batch(windows: &[Vec<&Interaction>]) -> WindowBatch {
+    let mut batch = WindowBatch {
+        b: windows.len(),
+        taus: Vec::new(),
+        states: Vec::new(),
+        rewards: Vec::new(),
+    };
+    for i in windows.iter().flatten() {
+        i.tau_into(&mut batch.taus);
+        batch.states.extend_from_slice(&i.states);
+        batch.rewards.extend_from_slice(&i.rewards);
+    }
+    batch
+}
+
+fn pair_batch(windows: &[Vec<&Interaction>]) -> PairBatch {
+    let mut batch = PairBatch {
+        b: windows.len(),
+        taus: Vec::new(),
+        states: Vec::new(),
+        rewards: Vec::new(),
+    };
+    for w in windows {
+        w[0].tau_into(&mut batch.taus);
+        batch.states.extend_from_slice(&w[1].states);
+        batch.rewards.extend_from_slice(&w[1].rewards);
+    }
+    batch
+}

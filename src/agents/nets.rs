@@ -1,0 +1,122 @@
+//! Multi-layer perceptrons and the tensor plumbing shared by every agent.
+
+use burn::module::{Module, Param};
+use burn::nn::Linear;
+use burn::prelude::*;
+use rand::Rng;
+use rand::rngs::StdRng;
+
+/// The non-linearity between hidden layers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Activation {
+    /// tanh, as the paper's representation networks use.
+    Tanh,
+    /// ReLU, as the authors' SAC networks use.
+    Relu,
+}
+
+/// A fully connected network: `d_in → hidden → … → d_out`, linear output.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    layers: Vec<Linear>,
+    #[module(skip)]
+    activation: Activation,
+}
+
+impl Mlp {
+    /// Xavier-uniform weights and zero biases, drawn from `rng` (not burn's global seed, so
+    /// that several agents built in any order get the same weights for the same seed).
+    pub fn new(
+        d_in: usize,
+        hidden: &[usize],
+        d_out: usize,
+        activation: Activation,
+        rng: &mut StdRng,
+        device: &Device,
+    ) -> Self {
+        let mut sizes = vec![d_in];
+        sizes.extend_from_slice(hidden);
+        sizes.push(d_out);
+        let layers = sizes
+            .windows(2)
+            .map(|w| xavier_linear(w[0], w[1], rng, device))
+            .collect();
+        Self { layers, activation }
+    }
+
+    /// `[batch, d_in] -> [batch, d_out]`
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        let mut x = x;
+        for (i, layer) in self.layers.iter().enumerate() {
+            x = layer.forward(x);
+            if i < last {
+                x = match self.activation {
+                    Activation::Tanh => fast_tanh(x),
+                    Activation::Relu => burn::tensor::activation::relu(x),
+                };
+            }
+        }
+        x
+    }
+}
+
+fn xavier_linear(d_in: usize, d_out: usize, rng: &mut StdRng, device: &Device) -> Linear {
+    let a = (6.0 / (d_in + d_out) as f32).sqrt();
+    let w: Vec<f32> = (0..d_in * d_out).map(|_| rng.random_range(-a..a)).collect();
+    Linear {
+        weight: Param::from_tensor(matrix(w, d_in, d_out, device)),
+        bias: Some(Param::from_tensor(Tensor::zeros([d_out], device))),
+    }
+}
+
+/// tanh as `1 − 2 / (exp(2x) + 1)`, exact to float rounding.
+///
+/// burn 0.22's own `tanh` is many times slower on the ndarray backend; the input is clamped
+/// to ±15 (where tanh is ±1 in f32) so that `exp` cannot overflow into a NaN gradient.
+pub fn fast_tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    let e = x.clamp(-15.0, 15.0).mul_scalar(2.0).exp();
+    e.add_scalar(1.0).recip().mul_scalar(-2.0).add_scalar(1.0)
+}
+
+/// A `[rows, cols]` tensor from row-major data.
+pub fn matrix(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    debug_assert_eq!(data.len(), rows * cols);
+    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+/// The values of a tensor, row-major.
+pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .try_into_vec::<f32>()
+        .expect("agents use f32 tensors")
+}
+
+/// A `[rows, cols]` tensor of standard normal draws from `rng`.
+pub fn normal(rows: usize, cols: usize, rng: &mut StdRng, device: &Device) -> Tensor<2> {
+    matrix(normal_vec(rows * cols, rng), rows, cols, device)
+}
+
+/// `n` standard normal draws (Box–Muller), so that every draw comes from the run's own RNG.
+pub fn normal_vec(n: usize, rng: &mut StdRng) -> Vec<f32> {
+    let mut out = Vec::with_capacity(n + 1);
+    while out.len() < n {
+        let u1: f32 = rng.random_range(f32::MIN_POSITIVE..1.0);
+        let u2: f32 = rng.random();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (std::f32::consts::TAU * u2).sin_cos();
+        out.push(r * c);
+        out.push(r * s);
+    }
+    out.truncate(n);
+    out
+}
+
+/// The CPU device every agent runs on (burn's ndarray backend with autodiff).
+///
+/// burn 0.22 marks `Device::ndarray()` deprecated in favour of `flex`; the design asks for
+/// ndarray, and the speed issue compares the two on the same bench before any change.
+#[expect(deprecated)]
+pub fn cpu_device() -> Device {
+    Device::ndarray().autodiff()
+}

@@ -1,0 +1,273 @@
+//! Soft actor-critic (Haarnoja et al., 2018): twin critics, Polyak-averaged targets, a
+//! tanh-squashed Gaussian actor and a fixed entropy weight α, as every agent here uses it.
+//!
+//! Hidden layers use ReLU, as the authors' code does (the paper says tanh; either is allowed
+//! by the spec, and ReLU is several times faster in burn 0.22).
+
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use rand::rngs::StdRng;
+
+use super::nets::{Activation, Mlp, fast_tanh, matrix, normal, values};
+
+/// ln(2π) / 2, the constant of the Gaussian log-density.
+const HALF_LN_TAU: f32 = 0.918_938_5;
+
+/// The policy: `[batch, obs] -> [batch, 2·action]` (mean, then log-std).
+#[derive(Module, Debug)]
+pub struct Actor {
+    net: Mlp,
+    #[module(skip)]
+    action_dim: usize,
+    #[module(skip)]
+    bound: f32,
+}
+
+impl Actor {
+    /// A sampled action in the box and its log-probability, for noise `eps`.
+    ///
+    /// `[batch, obs]`, `[batch, action]` -> (`[batch, action]`, `[batch, 1]`)
+    pub fn sample(&self, obs: Tensor<2>, eps: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let (mean, log_std) = self.heads(obs);
+        let u = mean + log_std.clone().exp() * eps.clone();
+        let t = fast_tanh(u);
+        let log_normal = eps.powi_scalar(2).mul_scalar(-0.5) - log_std - HALF_LN_TAU;
+        // Change of variables for a = bound · tanh(u), with PyTorch SAC's 1e-6 guard.
+        let log_jacobian = t
+            .clone()
+            .powi_scalar(2)
+            .neg()
+            .add_scalar(1.0)
+            .mul_scalar(self.bound)
+            .add_scalar(1e-6)
+            .log();
+        let log_pi = (log_normal - log_jacobian).sum_dim(1);
+        (t.mul_scalar(self.bound), log_pi)
+    }
+
+    /// The deterministic action `bound · tanh(mean)`: `[batch, obs] -> [batch, action]`
+    pub fn greedy(&self, obs: Tensor<2>) -> Tensor<2> {
+        let (mean, _) = self.heads(obs);
+        fast_tanh(mean).mul_scalar(self.bound)
+    }
+
+    fn heads(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let out = self.net.forward(obs);
+        let a = self.action_dim;
+        let mean = out.clone().narrow(1, 0, a);
+        let log_std = out.narrow(1, a, a).clamp(-20.0, 2.0);
+        (mean, log_std)
+    }
+}
+
+/// The twin Q networks: each `[batch, obs + action] -> [batch, 1]`.
+#[derive(Module, Debug)]
+pub struct Critics {
+    q1: Mlp,
+    q2: Mlp,
+}
+
+impl Critics {
+    /// Both Q values: `[batch, obs]`, `[batch, action]` -> two `[batch, 1]`.
+    pub fn forward(&self, obs: Tensor<2>, action: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let x = Tensor::cat(vec![obs, action], 1);
+        (self.q1.forward(x.clone()), self.q2.forward(x))
+    }
+}
+
+/// SAC's hyper-parameters.
+#[derive(Clone, Debug)]
+pub struct SacSettings {
+    /// Hidden width (two layers).
+    pub hidden: usize,
+    /// Adam learning rate of actor and critics.
+    pub lr: f64,
+    /// Discount per timestep.
+    pub gamma: f32,
+    /// Polyak factor of the target critics.
+    pub tau: f64,
+    /// Entropy weight.
+    pub alpha: f32,
+}
+
+/// A batch of transitions, row-major.
+#[derive(Clone, Debug, Default)]
+pub struct Transitions {
+    /// Observations: `n × obs_dim`.
+    pub obs: Vec<f32>,
+    /// Actions taken: `n × action_dim`.
+    pub actions: Vec<f32>,
+    /// Rewards: `n`.
+    pub rewards: Vec<f32>,
+    /// Next observations: `n × obs_dim`.
+    pub next_obs: Vec<f32>,
+}
+
+/// The losses of one SAC update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SacLosses {
+    /// Sum of both critics' mean squared TD errors.
+    pub critic: f32,
+    /// The actor's loss `α·log π − min Q`.
+    pub actor: f32,
+}
+
+/// The SAC learner.
+pub struct Sac {
+    /// The policy.
+    pub actor: Actor,
+    /// The online critics.
+    pub critics: Critics,
+    /// The target critics (no autodiff).
+    pub target: Critics,
+    pub(super) actor_opt: ModuleOptimizer,
+    pub(super) critic_opt: ModuleOptimizer,
+    settings: SacSettings,
+    obs_dim: usize,
+    action_dim: usize,
+    device: Device,
+    inner: Device,
+}
+
+/// Adam as PyTorch sets it (ε = 1e-8; burn's default is 1e-5).
+pub fn adam() -> ModuleOptimizer {
+    AdamConfig::new().with_epsilon(1e-8).init()
+}
+
+impl Sac {
+    /// A fresh learner for observations of `obs_dim` and actions in `[-bound, bound]^action_dim`.
+    pub fn new(
+        obs_dim: usize,
+        action_dim: usize,
+        bound: f32,
+        settings: SacSettings,
+        rng: &mut StdRng,
+        device: &Device,
+    ) -> Self {
+        let h = [settings.hidden, settings.hidden];
+        let actor = Actor {
+            net: Mlp::new(obs_dim, &h, 2 * action_dim, Activation::Relu, rng, device),
+            action_dim,
+            bound,
+        };
+        let q =
+            |rng: &mut StdRng| Mlp::new(obs_dim + action_dim, &h, 1, Activation::Relu, rng, device);
+        let critics = Critics {
+            q1: q(rng),
+            q2: q(rng),
+        };
+        let target = critics.valid();
+        Self {
+            actor,
+            critics,
+            target,
+            actor_opt: adam(),
+            critic_opt: adam(),
+            settings,
+            obs_dim,
+            action_dim,
+            device: device.clone(),
+            inner: device.clone().inner(),
+        }
+    }
+
+    /// Size of the observation the policy sees.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// One action for one observation: sampled with noise `eps`, or greedy when `eps` is `None`.
+    pub fn act(&self, obs: &[f32], eps: Option<&[f32]>) -> Vec<f32> {
+        let actor = self.actor.valid();
+        let x = matrix(obs.to_vec(), 1, self.obs_dim, &self.inner);
+        let a = match eps {
+            Some(e) => {
+                let e = matrix(e.to_vec(), 1, self.action_dim, &self.inner);
+                actor.sample(x, e).0
+            }
+            None => actor.greedy(x),
+        };
+        values(a)
+    }
+
+    /// One critic step, one actor step and one target update on `batch`.
+    pub fn update(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+        let n = batch.rewards.len();
+        let (od, ad) = (self.obs_dim, self.action_dim);
+        let s = &self.settings;
+
+        // TD target without any graph: r + γ (min Q'(s', a') − α log π(a'|s')).
+        let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
+        let (a2, log_pi2) = self
+            .actor
+            .valid()
+            .sample(next_obs.clone(), normal(n, ad, rng, &self.inner));
+        let (t1, t2) = self.target.forward(next_obs, a2);
+        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
+        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
+        let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
+
+        let obs = matrix(batch.obs.clone(), n, od, &self.device);
+        let actions = matrix(batch.actions.clone(), n, ad, &self.device);
+        let (q1, q2) = self.critics.forward(obs.clone(), actions);
+        let critic_loss = (q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean();
+        let critic = critic_loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
+        self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
+
+        // Actor through the updated critics, whose weights stay out of this gradient.
+        let (a, log_pi) = self
+            .actor
+            .sample(obs.clone(), normal(n, ad, rng, &self.device));
+        let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
+        let actor_loss = (log_pi.mul_scalar(s.alpha) - q1.min_pair(q2)).mean();
+        let actor = actor_loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
+
+        let target = std::mem::replace(&mut self.target, self.critics.valid());
+        self.target = polyak(target, &self.critics, s.tau);
+        SacLosses { critic, actor }
+    }
+}
+
+/// Collects a module's parameters, flattened and without autodiff.
+struct CollectParams {
+    out: Vec<Tensor<1>>,
+}
+
+impl ModuleVisitor for CollectParams {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let t = param.val().inner();
+        let n = t.shape().num_elements();
+        self.out.push(t.reshape([n]));
+    }
+}
+
+/// Blends every parameter with the matching one of another module of the same structure.
+struct PolyakMapper {
+    src: std::vec::IntoIter<Tensor<1>>,
+    tau: f64,
+}
+
+impl ModuleMapper for PolyakMapper {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let src = self.src.next().expect("module structures differ");
+        let tau = self.tau;
+        param.map(|t| {
+            let dims = t.dims();
+            t.mul_scalar(1.0 - tau) + src.reshape(dims).mul_scalar(tau)
+        })
+    }
+}
+
+/// `target ← (1 − τ)·target + τ·online`, parameter by parameter, with no graph.
+pub fn polyak<M: Module>(target: M, online: &M, tau: f64) -> M {
+    let mut collect = CollectParams { out: Vec::new() };
+    online.visit(&mut collect);
+    target.map(&mut PolyakMapper {
+        src: collect.out.into_iter(),
+        tau,
+    })
+}

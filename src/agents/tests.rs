@@ -1,0 +1,275 @@
+//! Tests of the agents' mechanics, on small networks where the point is not learning.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::prelude::*;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use super::agent::Representation;
+use super::nets::values;
+use super::rili::WindowBatch;
+use super::*;
+use crate::envs::{EnvConfig, EnvKind, HORIZON};
+use crate::sim::fill_memory;
+
+fn small() -> AgentConfig {
+    AgentConfig::new()
+        .with_sac_hidden(32)
+        .with_rep_hidden(16)
+        .with_batch_windows(8)
+        .with_random_interactions(0)
+}
+
+fn agent(method: Method, env: EnvKind, config: AgentConfig) -> Agent {
+    let spec = env.build(EnvConfig::default()).spec().clone();
+    Agent::new(method, &spec, config)
+}
+
+fn filled(method: Method, n: usize) -> (Agent, StdRng) {
+    let mut a = agent(method, EnvKind::Circle, small());
+    let mut rng = StdRng::seed_from_u64(7);
+    fill_memory(&mut a, EnvKind::Circle, n, &mut rng);
+    (a, rng)
+}
+
+/// Every float parameter of a module, flattened in visiting order.
+fn params<M: Module>(m: &M) -> Vec<Vec<f32>> {
+    struct Grab(Vec<Vec<f32>>);
+    impl ModuleVisitor for Grab {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.0.push(values(p.val().inner()));
+        }
+    }
+    let mut g = Grab(Vec::new());
+    m.visit(&mut g);
+    g.0
+}
+
+fn rili_params(a: &Agent) -> Vec<Vec<f32>> {
+    match &a.rep {
+        Representation::Rili(r) => params(&r.nets),
+        _ => panic!("not a RILI agent"),
+    }
+}
+
+#[test]
+fn the_rili_loss_decreases_on_a_fixed_batch() {
+    let (mut a, mut rng) = filled(Method::Rili, 60);
+    let windows = a.memory.sample(16, &mut rng);
+    let mut batch = WindowBatch {
+        b: windows.len(),
+        taus: Vec::new(),
+        states: Vec::new(),
+        rewards: Vec::new(),
+    };
+    for i in windows.iter().flatten() {
+        i.tau_into(&mut batch.taus);
+        batch.states.extend_from_slice(&i.states);
+        batch.rewards.extend_from_slice(&i.rewards);
+    }
+    let device = a.device.clone();
+    let Representation::Rili(r) = &mut a.rep else {
+        unreachable!()
+    };
+    let losses: Vec<f32> = (0..60)
+        .map(|_| r.update(&batch, &mut StdRng::seed_from_u64(1), &device))
+        .collect();
+    let (first, last) = (losses[0], losses[59]);
+    assert!(last < 0.5 * first, "loss went from {first} to {last}");
+}
+
+#[test]
+fn sac_updates_never_change_the_representation() {
+    let (mut a, mut rng) = filled(Method::Rili, 60);
+    a.update(&mut rng).expect("ready");
+    let before = rili_params(&a);
+    let windows = a.memory.sample(8, &mut rng);
+    let latents = vec![0.5; 2 * windows.len() * a.latent_dim()];
+    let batch = a.transitions(&windows, &latents);
+    let actor_before = params(&a.sac.actor);
+    a.sac.update(&batch, &mut rng);
+    assert_eq!(
+        rili_params(&a),
+        before,
+        "a SAC step moved the representation"
+    );
+    assert_ne!(
+        params(&a.sac.actor),
+        actor_before,
+        "the SAC step did nothing"
+    );
+}
+
+#[test]
+fn target_critics_move_by_exactly_tau() {
+    let (mut a, mut rng) = filled(Method::Sac, 60);
+    a.update(&mut rng).expect("ready");
+    let target_before = params(&a.sac.target);
+    a.update(&mut rng).expect("ready");
+    let online = params(&a.sac.critics);
+    let target = params(&a.sac.target);
+    let tau = a.config.tau as f32;
+    for ((t0, o), t1) in target_before.iter().zip(&online).zip(&target) {
+        for ((t0, o), t1) in t0.iter().zip(o).zip(t1) {
+            let want = (1.0 - tau) * t0 + tau * o;
+            assert!(
+                (t1 - want).abs() <= 1e-6 * (1.0 + want.abs()),
+                "{t1} vs {want}"
+            );
+        }
+    }
+    assert_ne!(target, target_before);
+}
+
+#[test]
+fn a_checkpoint_round_trip_reproduces_the_next_actions() {
+    for method in Method::ALL {
+        let (mut a, mut rng) = filled(method, 60);
+        for _ in 0..3 {
+            a.update(&mut rng);
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("agent.ckpt");
+        a.save(&path).unwrap();
+        let spec = EnvKind::Circle.build(EnvConfig::default()).spec().clone();
+        let mut b = Agent::load(&path, method, &spec).unwrap();
+        b.set_memory(a.memory.clone());
+        assert_eq!(b.updates(), a.updates());
+        let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).take(6).collect();
+        let act = |x: &mut Agent, seed: u64| {
+            let mut r = StdRng::seed_from_u64(seed);
+            // One more update on each side first: the optimiser states must match too.
+            x.update(&mut r);
+            let latent = x.latent(&history, &mut r);
+            (0..10)
+                .flat_map(|_| x.act(&[0.0, 0.5], &latent, &[0.1, 0.2], Mode::Sample, &mut r))
+                .collect::<Vec<f32>>()
+        };
+        assert_eq!(act(&mut a, 9), act(&mut b, 9), "{method}");
+    }
+}
+
+#[test]
+fn a_checkpoint_of_another_method_or_environment_is_refused() {
+    let a = agent(Method::Lili, EnvKind::Circle, small());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    a.save(&path).unwrap();
+    let circle = EnvKind::Circle.build(EnvConfig::default()).spec().clone();
+    let robot = EnvKind::Robot.build(EnvConfig::default()).spec().clone();
+    let err = Agent::load(&path, Method::Rili, &circle)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("lili agent for circle, not a rili agent"),
+        "{err}"
+    );
+    let err = Agent::load(&path, Method::Lili, &robot)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("not a lili agent for robot"), "{err}");
+    std::fs::write(&path, b"garbage").unwrap();
+    let err = Agent::load(&path, Method::Lili, &circle)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("not a rili checkpoint"), "{err}");
+}
+
+#[test]
+fn the_rili_latent_is_zeros_until_four_interactions_exist() {
+    let (a, mut rng) = filled(Method::Rili, 6);
+    let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).collect();
+    for k in 0..4 {
+        assert_eq!(
+            a.latent(&history[..k], &mut rng),
+            vec![0.0; 30],
+            "{k} interactions"
+        );
+    }
+    let latent = a.latent(&history[..4], &mut rng);
+    assert_eq!(latent.len(), 30);
+    assert!(latent.iter().any(|x| *x != 0.0));
+}
+
+#[test]
+fn lili_sees_ten_numbers_and_rili_thirty() {
+    assert_eq!(
+        agent(Method::Lili, EnvKind::Circle, small()).latent_dim(),
+        10
+    );
+    assert_eq!(
+        agent(Method::Sili, EnvKind::Circle, small()).latent_dim(),
+        10
+    );
+    assert_eq!(
+        agent(Method::Rili, EnvKind::Circle, small()).latent_dim(),
+        30
+    );
+    assert_eq!(agent(Method::Sac, EnvKind::Circle, small()).latent_dim(), 0);
+}
+
+#[test]
+fn updates_start_once_more_than_fifty_interactions_are_stored() {
+    let (mut a, mut rng) = filled(Method::Lili, 50);
+    assert!(a.update(&mut rng).is_none());
+    fill_memory(&mut a, EnvKind::Circle, 1, &mut rng);
+    assert!(a.update(&mut rng).is_some());
+    assert_eq!(a.updates(), 1);
+}
+
+#[test]
+fn actions_stay_in_the_box_and_explore_at_first() {
+    let spec = EnvKind::Robot.build(EnvConfig::default()).spec().clone();
+    let a = Agent::new(Method::Sac, &spec, AgentConfig::new().with_sac_hidden(16));
+    let mut rng = StdRng::seed_from_u64(3);
+    assert!(a.exploring());
+    for mode in [Mode::Explore, Mode::Sample, Mode::Greedy] {
+        let act = a.act(&spec.home, &[], &[], mode, &mut rng);
+        assert_eq!(act.len(), 3);
+        assert!(act.iter().all(|x| x.abs() <= spec.action_bound), "{act:?}");
+    }
+}
+
+#[test]
+fn a_plan_holds_every_state_and_action_of_the_interaction() {
+    let (a, mut rng) = filled(Method::Rili, 5);
+    let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).collect();
+    let plan = a.plan(
+        &history,
+        |s, u| vec![s[0] + u[0], s[1] + u[1]],
+        Mode::Sample,
+        &mut rng,
+    );
+    assert_eq!(plan.states.len(), (HORIZON + 1) * 2);
+    assert_eq!(plan.actions.len(), HORIZON * 2);
+    assert_eq!(&plan.states[..2], &[0.0, 0.5]);
+    let end = plan
+        .actions
+        .chunks(2)
+        .fold([0.0, 0.5], |p, u| [p[0] + u[0], p[1] + u[1]]);
+    assert!((end[0] - plan.states[20]).abs() < 1e-6 && (end[1] - plan.states[21]).abs() < 1e-6);
+}
+
+#[test]
+fn sili_rewards_the_partner_for_keeping_its_strategy() {
+    let (a, mut rng) = filled(Method::Sili, 60);
+    let windows = a.memory.sample(2, &mut rng);
+    let l = a.latent_dim();
+    // Window 0 predicts the same strategy twice, window 1 one that moved by 1 in one number.
+    let mut latents = vec![0.0; 4 * l];
+    latents[3 * l] = 1.0;
+    let t = a.transitions(&windows, &latents);
+    let last = |w: usize| t.rewards[w * HORIZON + HORIZON - 1];
+    let raw = |w: usize| windows[w][1].rewards[HORIZON - 1];
+    let beta = a.config.sili_beta as f32;
+    assert!((last(0) - (1.0 - beta) * raw(0)).abs() < 1e-3);
+    let want = (1.0 - beta) * raw(1) - beta * a.config.sili_scale as f32;
+    assert!((last(1) - want).abs() < 1e-3, "{} vs {want}", last(1));
+    assert_eq!(
+        t.rewards[0], windows[0][1].rewards[0],
+        "other steps keep their reward"
+    );
+}

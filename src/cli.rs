@@ -1,0 +1,46 @@
+//! The command line: one module per subcommand, each with `Opts` and `run(opts)`.
+
+pub mod bench;
+pub mod serve;
+pub mod simulate;
+
+use clap::{Parser, Subcommand};
+
+/// rili: human-robot co-adaptation studies built on RILI (Parekh & Losey).
+#[derive(Debug, Parser)]
+#[command(name = "rili", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the study server (tag and blocks studies in the browser).
+    Serve(serve::Opts),
+    /// Run one method in one environment and write its interactions and summary.
+    Simulate(simulate::Opts),
+    /// Time the learning update.
+    Bench(bench::Opts),
+}
+
+/// Runs the parsed command.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Serve(opts) => serve::run(opts),
+        Command::Simulate(opts) => simulate::run(opts),
+        Command::Bench(opts) => bench::run(opts),
+    }
+}
+
+/// Parses a probability in [0, 1] (for `--switch` and similar flags).
+pub fn probability(s: &str) -> Result<f64, String> {
+    let p: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if (0.0..=1.0).contains(&p) {
+        Ok(p)
+    } else {
+        Err(format!("{p} is outside [0, 1]"))
+    }
+}

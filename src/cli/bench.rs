@@ -1,0 +1,101 @@
+//! `rili bench update`: times one learning update (a representation and a SAC step).
+
+use std::time::Instant;
+
+use anyhow::ensure;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use serde::Serialize;
+
+use crate::agents::{Agent, AgentConfig, Method};
+use crate::envs::{EnvConfig, EnvKind};
+use crate::sim::fill_memory;
+
+/// Options of `rili bench`.
+#[derive(Debug, clap::Args)]
+pub struct Opts {
+    /// What to time.
+    #[command(subcommand)]
+    pub what: What,
+}
+
+/// The benchmarks.
+#[derive(Debug, clap::Subcommand)]
+pub enum What {
+    /// The learning update of one agent, on a replay memory of random interactions.
+    Update {
+        /// Method whose update is timed.
+        #[arg(long, value_enum, default_value_t = Method::Rili)]
+        method: Method,
+        /// Environment whose shapes are used.
+        #[arg(long, value_enum, default_value_t = EnvKind::Circle)]
+        env: EnvKind,
+        /// Timed updates (after 10 untimed warm-up updates); at least 1.
+        #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
+        iters: u64,
+    },
+}
+
+/// What `rili bench update` prints.
+#[derive(Debug, Serialize)]
+pub struct UpdateReport {
+    /// Method timed.
+    pub method: String,
+    /// Environment whose shapes were used.
+    pub env: String,
+    /// Timed updates.
+    pub iters: u64,
+    /// Median milliseconds per update.
+    pub ms_per_update: f64,
+    /// 10th and 90th percentiles, milliseconds.
+    pub p10_ms: f64,
+    /// 90th percentile, milliseconds.
+    pub p90_ms: f64,
+    /// Threads the backend computes on.
+    pub threads: usize,
+    /// Whether this binary was built with optimisations.
+    pub release: bool,
+}
+
+/// Runs the benchmark and prints its JSON report.
+pub fn run(opts: Opts) -> anyhow::Result<()> {
+    let What::Update { method, env, iters } = opts.what;
+    let report = time_update(method, env, iters)?;
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+/// Times `iters` updates of a fresh `method` agent whose memory holds 300 random interactions.
+pub fn time_update(method: Method, env: EnvKind, iters: u64) -> anyhow::Result<UpdateReport> {
+    let spec = env.build(EnvConfig::default()).spec().clone();
+    let mut agent = Agent::new(method, &spec, AgentConfig::new());
+    let mut rng = StdRng::seed_from_u64(0);
+    fill_memory(&mut agent, env, 300, &mut rng);
+    ensure!(
+        agent.ready(),
+        "the agent is not ready to learn after 300 interactions"
+    );
+    for _ in 0..10 {
+        agent.update(&mut rng);
+    }
+    let mut ms: Vec<f64> = (0..iters)
+        .map(|_| {
+            let t = Instant::now();
+            agent.update(&mut rng);
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+    Ok(UpdateReport {
+        method: method.name().to_string(),
+        env: env.name().to_string(),
+        iters,
+        ms_per_update: at(0.5),
+        p10_ms: at(0.1),
+        p90_ms: at(0.9),
+        // burn's ndarray backend is built without its rayon feature: one thread.
+        threads: 1,
+        release: !cfg!(debug_assertions),
+    })
+}

@@ -1,0 +1,180 @@
+//! `rili simulate`: one method in one environment, written to `interactions.csv` and `summary.json`.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use crate::agents::checkpoint::{load_memory, save_memory};
+use crate::agents::{Agent, AgentConfig};
+use crate::envs::{EnvConfig, EnvKind};
+use crate::sim::{Method, Row, Simulation};
+
+/// Options of `rili simulate`.
+#[derive(Debug, clap::Args)]
+pub struct Opts {
+    /// Environment to run.
+    #[arg(long, value_enum)]
+    pub env: EnvKind,
+    /// Method that controls the ego.
+    #[arg(long, value_enum)]
+    pub method: Method,
+    /// Number of interactions (10 steps each); at least 1.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub interactions: u64,
+    /// Seed of every random draw in the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Probability that the partner switches dynamics at each boundary, in [0, 1].
+    #[arg(long = "switch", allow_hyphen_values = true, value_parser = super::probability, default_value_t = crate::envs::DEFAULT_P_SWITCH)]
+    pub p_switch: f64,
+    /// Directory for interactions.csv and summary.json (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Learning methods: save the agent (agent.ckpt) and its replay memory (memory.bin) here.
+    #[arg(long)]
+    pub save: Option<PathBuf>,
+    /// Learning methods: continue the agent saved in this directory by `--save`.
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Learning methods: a JSON file of agent hyper-parameters (any subset of `AgentConfig`).
+    #[arg(long)]
+    pub agent_config: Option<PathBuf>,
+}
+
+/// The agent file inside a `--save` directory.
+pub const AGENT_FILE: &str = "agent.ckpt";
+/// The replay memory file inside a `--save` directory.
+pub const MEMORY_FILE: &str = "memory.bin";
+
+/// Runs the simulation and prints the summary JSON as the last line.
+pub fn run(opts: Opts) -> anyhow::Result<()> {
+    let csv_path = opts.out.join("interactions.csv");
+    let mut csv = create(&opts.out, &csv_path)?;
+    let config = EnvConfig {
+        p_switch: opts.p_switch,
+        ..EnvConfig::default()
+    };
+    let mut sim = build(&opts, config)?;
+    let mut header = String::from("interaction,partner,reward");
+    for m in sim.measure_names() {
+        header.push(',');
+        header.push_str(m);
+    }
+    writeln!(csv, "{header}").with_context(|| format!("writing {}", csv_path.display()))?;
+
+    // indicatif hides the bar by itself when stderr is not a terminal.
+    let bar = ProgressBar::new(opts.interactions).with_style(
+        ProgressStyle::with_template(
+            "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} interactions, ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_prefix(format!("{} {}", opts.env, opts.method.name()));
+    let mut rng = StdRng::seed_from_u64(opts.seed);
+    let summary = sim.run(opts.interactions, &mut rng, |row| {
+        write_row(&mut csv, row).with_context(|| format!("writing {}", csv_path.display()))?;
+        if row.interaction % 100 == 0 {
+            bar.set_position(row.interaction);
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    if let (Some(dir), Some(agent)) = (&opts.save, sim.agent()) {
+        fs::create_dir_all(dir)
+            .with_context(|| format!("--save {}: cannot create the directory", dir.display()))?;
+        agent.save(&dir.join(AGENT_FILE))?;
+        save_memory(agent.memory(), &dir.join(MEMORY_FILE))?;
+    }
+    csv.flush()
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+
+    let json = serde_json::to_string(&summary)?;
+    let summary_path = opts.out.join("summary.json");
+    fs::write(
+        &summary_path,
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )
+    .with_context(|| format!("writing {}", summary_path.display()))?;
+    println!("{json}");
+    Ok(())
+}
+
+/// The simulation the options ask for: a fresh agent, one from `--resume`, or a fixed policy.
+fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
+    let learner = opts.method.learner();
+    if learner.is_none()
+        && (opts.save.is_some() || opts.resume.is_some() || opts.agent_config.is_some())
+    {
+        bail!(
+            "--save, --resume and --agent-config need a learning method, not --method {}",
+            opts.method.name()
+        );
+    }
+    let Some(method) = learner else {
+        return Ok(Simulation::new(opts.env, config, opts.method, opts.seed));
+    };
+    let spec = opts.env.build(config.clone()).spec().clone();
+    let agent = if let Some(dir) = &opts.resume {
+        let mut agent = Agent::load(&dir.join(AGENT_FILE), method, &spec)
+            .with_context(|| format!("--resume {}", dir.display()))?;
+        let memory = dir.join(MEMORY_FILE);
+        if memory.exists() {
+            agent.set_memory(
+                load_memory(&memory).with_context(|| format!("--resume {}", dir.display()))?,
+            );
+        }
+        agent
+    } else {
+        let agent_config = match &opts.agent_config {
+            Some(path) => load_agent_config(path)
+                .with_context(|| format!("--agent-config {}", path.display()))?,
+            None => AgentConfig::new(),
+        };
+        Agent::new(method, &spec, agent_config.with_seed(opts.seed))
+    };
+    Ok(Simulation::with_agent(opts.env, config, agent, opts.seed))
+}
+
+/// Reads agent hyper-parameters from JSON: the keys given override the defaults, and a key
+/// that `AgentConfig` does not have is an error rather than a silent typo.
+pub fn load_agent_config(path: &Path) -> anyhow::Result<AgentConfig> {
+    let text = fs::read_to_string(path).context("cannot read the file")?;
+    let given: serde_json::Value = serde_json::from_str(&text).context("not valid JSON")?;
+    let serde_json::Value::Object(given) = given else {
+        bail!("expected a JSON object of hyper-parameters");
+    };
+    let mut merged = serde_json::to_value(AgentConfig::new())?;
+    let fields = merged
+        .as_object_mut()
+        .expect("a config serialises to an object");
+    for (key, value) in given {
+        if !fields.contains_key(&key) {
+            let known: Vec<&String> = fields.keys().collect();
+            bail!("unknown hyper-parameter {key:?} (known: {known:?})");
+        }
+        fields.insert(key, value);
+    }
+    serde_json::from_value(merged).context("a hyper-parameter has the wrong type")
+}
+
+/// Creates `--out` and the CSV file in it, naming the argument when that fails.
+fn create(dir: &Path, file: &Path) -> anyhow::Result<BufWriter<File>> {
+    fs::create_dir_all(dir)
+        .with_context(|| format!("--out {}: cannot create the directory", dir.display()))?;
+    let f = File::create(file)
+        .with_context(|| format!("--out {}: cannot write {}", dir.display(), file.display()))?;
+    Ok(BufWriter::new(f))
+}
+
+fn write_row(w: &mut impl Write, row: &Row) -> std::io::Result<()> {
+    write!(w, "{},{},{}", row.interaction, row.partner, row.reward)?;
+    for m in &row.measures {
+        write!(w, ",{m}")?;
+    }
+    writeln!(w)
+}

@@ -1,0 +1,295 @@
+//! Pure environments and partner rules: no async, no I/O, no burn; randomness is passed in.
+//!
+//! Every environment follows the conventions of `spec/environments.md`: an interaction is
+//! [`HORIZON`] steps, each step clips the action to its box, moves the ego and scores the new
+//! state; after the last step [`Environment::end_interaction`] may switch the partner's
+//! dynamics (probability `p_switch`), lets the partner pick its next strategy from the ego's
+//! final state, and puts the ego back home.
+
+pub mod blocks;
+pub mod circle;
+pub mod circle_n;
+pub mod circle_ood;
+pub mod driving;
+pub mod robot;
+pub mod tag;
+
+use std::fmt;
+use std::str::FromStr;
+
+use rand::Rng;
+use rand::rngs::StdRng;
+
+/// Timesteps in one interaction (H in the paper).
+pub const HORIZON: usize = 10;
+
+/// The default probability that the partner changes its dynamics at an interaction boundary.
+pub const DEFAULT_P_SWITCH: f64 = 0.01;
+
+/// The default probability of a random strategy reset at a boundary (Circle, Tag, Robot).
+pub const DEFAULT_P_RESET: f64 = 0.001;
+
+/// The default reward scale: −100 per unit of distance, as in the authors' code.
+pub const DEFAULT_REWARD_SCALE: f32 = 100.0;
+
+/// Settings shared by every environment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvConfig {
+    /// Probability of drawing new partner dynamics at each interaction boundary.
+    pub p_switch: f64,
+    /// Reward per unit of distance (the step reward is `-reward_scale * distance`).
+    pub reward_scale: f32,
+    /// Probability per boundary that the strategy is redrawn uniformly (Circle, Tag, Robot).
+    pub p_reset: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            p_switch: DEFAULT_P_SWITCH,
+            reward_scale: DEFAULT_REWARD_SCALE,
+            p_reset: DEFAULT_P_RESET,
+        }
+    }
+}
+
+/// The fixed facts an agent needs about an environment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvSpec {
+    /// Name used on the command line and in checkpoints.
+    pub name: &'static str,
+    /// Size of the ego's state.
+    pub state_dim: usize,
+    /// Size of the ego's action.
+    pub action_dim: usize,
+    /// Each action component is clipped to `[-action_bound, action_bound]`.
+    pub action_bound: f32,
+    /// The ego's home state, where every interaction starts.
+    pub home: Vec<f32>,
+    /// Size of the Oracle's view of the partner's strategy.
+    pub oracle_dim: usize,
+    /// Names of the per-interaction measures, in the order of [`Outcome::measures`].
+    pub measures: &'static [&'static str],
+}
+
+/// What one step returns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// The ego's state after the action.
+    pub state: Vec<f32>,
+    /// The step reward (the last step includes any end-of-interaction bonus or penalty).
+    pub reward: f32,
+    /// True after the last step of the interaction.
+    pub last: bool,
+}
+
+/// What an interaction boundary reports about the interaction that just finished.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// The partner that played the finished interaction.
+    pub partner: u64,
+    /// Values of [`EnvSpec::measures`] for the finished interaction.
+    pub measures: Vec<f64>,
+}
+
+/// One environment with its simulated partner, driven the same way by every caller.
+pub trait Environment: Send {
+    /// Fixed facts about the environment.
+    fn spec(&self) -> &EnvSpec;
+    /// Starts a run: draws the first dynamics and strategy and puts the ego home.
+    fn reset(&mut self, rng: &mut StdRng);
+    /// The ego's current state.
+    fn state(&self) -> &[f32];
+    /// Steps taken in the current interaction (0 right after a boundary).
+    fn timestep(&self) -> usize;
+    /// Clips `action` to the box, moves the ego and scores the new state.
+    ///
+    /// Panics when called after the last step without [`Environment::end_interaction`].
+    fn step(&mut self, action: &[f32]) -> Step;
+    /// Closes the interaction: measures, possible switch, the partner's next strategy, ego home.
+    ///
+    /// Panics when called before the last step.
+    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome;
+    /// An id for the partner's current dynamics (a counter for Circle-N).
+    fn partner(&self) -> u64;
+    /// The Oracle's view of the partner's current strategy (length [`EnvSpec::oracle_dim`]).
+    fn oracle(&self) -> Vec<f32>;
+}
+
+/// The environments `rili simulate --env` accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum EnvKind {
+    /// Pursuit-evasion on a circle with four partner dynamics.
+    Circle,
+    /// Circle with a continuous distribution of partners (a fixed step each).
+    CircleN,
+    /// Circle with the four crowd-sourced out-of-distribution partners.
+    CircleOod,
+    /// Passing a car that may merge, with five partner dynamics.
+    Driving,
+    /// A reaching arm (kinematic end-effector) with three goals and four dynamics.
+    Robot,
+    /// The tag study game with simulated people (Circle rules within the allowed arc).
+    Tag,
+    /// The block study game with the simulated humans used for pretraining.
+    Blocks,
+}
+
+impl EnvKind {
+    /// All kinds, in the order of the command line help.
+    pub const ALL: [EnvKind; 7] = [
+        EnvKind::Circle,
+        EnvKind::CircleN,
+        EnvKind::CircleOod,
+        EnvKind::Driving,
+        EnvKind::Robot,
+        EnvKind::Tag,
+        EnvKind::Blocks,
+    ];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            EnvKind::Circle => "circle",
+            EnvKind::CircleN => "circle-n",
+            EnvKind::CircleOod => "circle-ood",
+            EnvKind::Driving => "driving",
+            EnvKind::Robot => "robot",
+            EnvKind::Tag => "tag",
+            EnvKind::Blocks => "blocks",
+        }
+    }
+
+    /// Builds the environment with its default partners.
+    pub fn build(self, config: EnvConfig) -> Box<dyn Environment> {
+        match self {
+            EnvKind::Circle => Box::new(circle::Circle::new(config)),
+            EnvKind::CircleN => Box::new(circle_n::CircleN::new(config)),
+            EnvKind::CircleOod => Box::new(circle_ood::CircleOod::new(config)),
+            EnvKind::Driving => Box::new(driving::Driving::new(config)),
+            EnvKind::Robot => Box::new(robot::Robot::new(config)),
+            EnvKind::Tag => Box::new(tag::Tag::new(config)),
+            EnvKind::Blocks => Box::new(blocks::Blocks::new(config)),
+        }
+    }
+}
+
+impl fmt::Display for EnvKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for EnvKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        EnvKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown environment {s:?}"))
+    }
+}
+
+/// The ego's part of an environment: a clipped, additive state and a step counter.
+///
+/// Environments whose ego moves by `state += clip(action)` hold one of these.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ego {
+    /// Current state.
+    pub state: Vec<f32>,
+    /// Steps taken in the current interaction.
+    pub t: usize,
+    home: Vec<f32>,
+    bound: f32,
+}
+
+impl Ego {
+    /// An ego at `home` whose actions are clipped to `[-bound, bound]`.
+    pub fn new(home: &[f32], bound: f32) -> Self {
+        Self {
+            state: home.to_vec(),
+            t: 0,
+            home: home.to_vec(),
+            bound,
+        }
+    }
+
+    /// Applies one clipped action; returns true when it was the last step of the interaction.
+    pub fn apply(&mut self, action: &[f32]) -> bool {
+        assert!(
+            self.t < HORIZON,
+            "step after the last step of an interaction: call end_interaction first"
+        );
+        assert_eq!(action.len(), self.state.len(), "action has the wrong size");
+        for (s, a) in self.state.iter_mut().zip(action) {
+            *s += clip(*a, self.bound);
+        }
+        self.t += 1;
+        self.t == HORIZON
+    }
+
+    /// Checks that the interaction is over, as every boundary requires.
+    pub fn assert_finished(&self) {
+        assert_eq!(
+            self.t, HORIZON,
+            "end_interaction called before the last step of the interaction"
+        );
+    }
+
+    /// Puts the ego back home for the next interaction.
+    pub fn go_home(&mut self) {
+        self.state.clone_from(&self.home);
+        self.t = 0;
+    }
+}
+
+/// Clips `x` to `[-bound, bound]`; NaN becomes 0 so that a broken policy cannot poison a run.
+pub fn clip(x: f32, bound: f32) -> f32 {
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(-bound, bound)
+    }
+}
+
+/// Euclidean distance between two points of the same size.
+pub fn distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f32>()
+        .sqrt()
+}
+
+/// True with probability `p`; always draws exactly one number so runs stay aligned.
+pub fn chance(rng: &mut StdRng, p: f64) -> bool {
+    rng.random::<f64>() < p
+}
+
+#[cfg(test)]
+pub(crate) mod testing {
+    //! Helpers shared by the environments' unit tests.
+    use super::*;
+    use rand::SeedableRng;
+
+    /// A seeded RNG for tests.
+    pub fn rng(seed: u64) -> StdRng {
+        StdRng::seed_from_u64(seed)
+    }
+
+    /// Plays one interaction with the same action at every step; returns the total reward.
+    pub fn play_constant(env: &mut dyn Environment, action: &[f32]) -> f32 {
+        let mut total = 0.0;
+        for _ in 0..HORIZON {
+            total += env.step(action).reward;
+        }
+        total
+    }
+
+    /// Plays the given actions (one per step) and returns the total reward.
+    pub fn play(env: &mut dyn Environment, actions: &[Vec<f32>]) -> f32 {
+        assert_eq!(actions.len(), HORIZON);
+        actions.iter().map(|a| env.step(a).reward).sum()
+    }
+}

@@ -1,0 +1,304 @@
+//! Circle: the ego pursues a partner hiding on the unit circle (paper, "Circle").
+
+use std::f32::consts::{PI, TAU};
+
+use rand::Rng;
+use rand::rngs::StdRng;
+
+use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
+
+/// The ego's home: inside the circle, on the upper half.
+pub const HOME: [f32; 2] = [0.0, 0.5];
+/// Each action component is clipped to ±0.2 per step.
+pub const ACTION_BOUND: f32 = 0.2;
+
+/// The partner's hiding place for angle `theta` on the unit circle.
+pub fn point(theta: f32) -> [f32; 2] {
+    [theta.cos(), theta.sin()]
+}
+
+/// `theta` brought into `[0, 2π)`.
+pub fn wrap(theta: f32) -> f32 {
+    let w = theta.rem_euclid(TAU);
+    // rem_euclid can return TAU itself for tiny negative inputs in f32.
+    if w >= TAU { 0.0 } else { w }
+}
+
+/// The angle of the point (x, y) in `[0, 2π)` (0 for the origin).
+pub fn angle_of(p: &[f32]) -> f32 {
+    wrap(p[1].atan2(p[0]))
+}
+
+/// True when the ego's position lies outside the unit circle.
+pub fn outside(p: &[f32]) -> bool {
+    p[0] * p[0] + p[1] * p[1] > 1.0
+}
+
+/// The step reward for an ego at `p` and a partner at angle `theta`.
+pub fn reward(p: &[f32], theta: f32, scale: f32) -> f32 {
+    -scale * distance(p, &point(theta))
+}
+
+/// The four dynamics of the Circle partner (θ grows counter-clockwise).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CircleDynamics {
+    /// Outside: θ += π/10; inside: θ −= π/10.
+    One,
+    /// Outside: θ −= π/8; inside: θ unchanged.
+    Two,
+    /// θ += π/4 whatever the ego did.
+    Three,
+    /// θ −= π/2 whatever the ego did.
+    Four,
+}
+
+impl CircleDynamics {
+    /// All four, in the paper's order.
+    pub const ALL: [CircleDynamics; 4] = [Self::One, Self::Two, Self::Three, Self::Four];
+
+    /// Draws one uniformly.
+    pub fn random(rng: &mut StdRng) -> Self {
+        Self::ALL[rng.random_range(0..Self::ALL.len())]
+    }
+
+    /// The id reported as the partner (0 to 3).
+    pub fn id(self) -> u64 {
+        self as u64
+    }
+
+    /// The next hiding angle, given the ego's final position of the interaction.
+    pub fn next_theta(self, theta: f32, ego_final: &[f32]) -> f32 {
+        let out = outside(ego_final);
+        let step = match self {
+            Self::One if out => PI / 10.0,
+            Self::One => -PI / 10.0,
+            Self::Two if out => -PI / 8.0,
+            Self::Two => 0.0,
+            Self::Three => PI / 4.0,
+            Self::Four => -PI / 2.0,
+        };
+        wrap(theta + step)
+    }
+}
+
+/// The Circle environment.
+#[derive(Clone, Debug)]
+pub struct Circle {
+    spec: EnvSpec,
+    config: EnvConfig,
+    ego: Ego,
+    /// The partner's hiding angle, in `[0, 2π)`.
+    pub theta: f32,
+    /// The partner's current dynamics.
+    pub dynamics: CircleDynamics,
+}
+
+/// The spec shared by Circle, Circle-N and the out-of-distribution partners.
+pub fn circle_spec(name: &'static str) -> EnvSpec {
+    EnvSpec {
+        name,
+        state_dim: 2,
+        action_dim: 2,
+        action_bound: ACTION_BOUND,
+        home: HOME.to_vec(),
+        oracle_dim: 2,
+        measures: &["distance"],
+    }
+}
+
+impl Circle {
+    /// A Circle environment; call [`Environment::reset`] before the first step.
+    pub fn new(config: EnvConfig) -> Self {
+        Self {
+            spec: circle_spec("circle"),
+            config,
+            ego: Ego::new(&HOME, ACTION_BOUND),
+            theta: 0.0,
+            dynamics: CircleDynamics::One,
+        }
+    }
+}
+
+impl Environment for Circle {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, rng: &mut StdRng) {
+        self.dynamics = CircleDynamics::random(rng);
+        self.theta = rng.random_range(0.0..TAU);
+        self.ego.go_home();
+    }
+
+    fn state(&self) -> &[f32] {
+        &self.ego.state
+    }
+
+    fn timestep(&self) -> usize {
+        self.ego.t
+    }
+
+    fn step(&mut self, action: &[f32]) -> Step {
+        let last = self.ego.apply(action);
+        Step {
+            state: self.ego.state.clone(),
+            reward: reward(&self.ego.state, self.theta, self.config.reward_scale),
+            last,
+        }
+    }
+
+    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+        self.ego.assert_finished();
+        let outcome = Outcome {
+            partner: self.partner(),
+            measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
+        };
+        if chance(rng, self.config.p_switch) {
+            self.dynamics = CircleDynamics::random(rng);
+        }
+        if chance(rng, self.config.p_reset) {
+            self.theta = rng.random_range(0.0..TAU);
+        }
+        self.theta = self.dynamics.next_theta(self.theta, &self.ego.state);
+        self.ego.go_home();
+        outcome
+    }
+
+    fn partner(&self) -> u64 {
+        self.dynamics.id()
+    }
+
+    fn oracle(&self) -> Vec<f32> {
+        point(self.theta).to_vec()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::testing::{play_constant, rng};
+
+    const EPS: f32 = 1e-5;
+
+    fn close(a: f32, b: f32) -> bool {
+        (wrap(a - b + PI) - PI).abs() < EPS
+    }
+
+    /// An ego that ends outside the circle: ten steps of (0.2, 0.2) from (0, 0.5) end at (2, 2.5).
+    const OUT: [f32; 2] = [0.2, 0.2];
+    /// An ego that never moves ends at its home (0, 0.5), inside.
+    const IN: [f32; 2] = [0.0, 0.0];
+
+    fn after_one_interaction(dynamics: CircleDynamics, action: [f32; 2]) -> (f32, f32) {
+        let mut env = Circle::new(EnvConfig {
+            p_switch: 0.0,
+            p_reset: 0.0,
+            ..EnvConfig::default()
+        });
+        let mut r = rng(3);
+        env.reset(&mut r);
+        env.dynamics = dynamics;
+        env.theta = 1.0;
+        play_constant(&mut env, &action);
+        env.end_interaction(&mut r);
+        (1.0, env.theta)
+    }
+
+    #[test]
+    fn dynamics_one_moves_counter_clockwise_when_the_ego_ends_outside() {
+        let (before, after) = after_one_interaction(CircleDynamics::One, OUT);
+        assert!(close(after, before + PI / 10.0), "{after}");
+    }
+
+    #[test]
+    fn dynamics_one_moves_clockwise_when_the_ego_ends_inside() {
+        let (before, after) = after_one_interaction(CircleDynamics::One, IN);
+        assert!(close(after, before - PI / 10.0), "{after}");
+    }
+
+    #[test]
+    fn dynamics_two_moves_clockwise_by_an_eighth_when_the_ego_ends_outside() {
+        let (before, after) = after_one_interaction(CircleDynamics::Two, OUT);
+        assert!(close(after, before - PI / 8.0), "{after}");
+    }
+
+    #[test]
+    fn dynamics_two_stays_when_the_ego_ends_inside() {
+        let (before, after) = after_one_interaction(CircleDynamics::Two, IN);
+        assert!(close(after, before), "{after}");
+    }
+
+    #[test]
+    fn dynamics_three_moves_a_quarter_turn_whatever_the_ego_does() {
+        for action in [OUT, IN] {
+            let (before, after) = after_one_interaction(CircleDynamics::Three, action);
+            assert!(close(after, before + PI / 4.0), "{after}");
+        }
+    }
+
+    #[test]
+    fn dynamics_four_moves_back_a_half_turn_whatever_the_ego_does() {
+        for action in [OUT, IN] {
+            let (before, after) = after_one_interaction(CircleDynamics::Four, action);
+            assert!(close(after, before - PI / 2.0), "{after}");
+        }
+    }
+
+    #[test]
+    fn a_point_exactly_on_the_circle_counts_as_inside() {
+        assert!(!outside(&[1.0, 0.0]));
+        assert!(outside(&[1.0, 0.01]));
+    }
+
+    #[test]
+    fn reward_of_a_known_trajectory() {
+        // Partner at θ = π/2, i.e. (0, 1); the ego climbs 0.05 per step from (0, 0.5), so its
+        // distance after step k is 0.5 − 0.05·k and the total is −100·Σ(0.5 − 0.05k) = −225.
+        let mut env = Circle::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        env.theta = PI / 2.0;
+        let total = play_constant(&mut env, &[0.0, 0.05]);
+        assert!((total + 225.0).abs() < 1e-3, "{total}");
+    }
+
+    #[test]
+    fn actions_are_clipped_to_the_box() {
+        let mut env = Circle::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        let step = env.step(&[5.0, -5.0]);
+        assert_eq!(step.state, vec![0.2, 0.3]);
+        let step = env.step(&[f32::NAN, 0.0]);
+        assert_eq!(step.state, vec![0.2, 0.3]);
+    }
+
+    #[test]
+    fn the_ego_returns_home_after_each_interaction() {
+        let mut env = Circle::new(EnvConfig::default());
+        let mut r = rng(1);
+        env.reset(&mut r);
+        play_constant(&mut env, &OUT);
+        assert_eq!(env.timestep(), 10);
+        env.end_interaction(&mut r);
+        assert_eq!(env.state(), &HOME);
+        assert_eq!(env.timestep(), 0);
+    }
+
+    #[test]
+    fn the_oracle_sees_the_hiding_place() {
+        let mut env = Circle::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        env.theta = PI;
+        let o = env.oracle();
+        assert!((o[0] + 1.0).abs() < EPS && o[1].abs() < EPS);
+    }
+
+    #[test]
+    #[should_panic(expected = "before the last step")]
+    fn ending_an_interaction_early_is_a_bug() {
+        let mut env = Circle::new(EnvConfig::default());
+        let mut r = rng(1);
+        env.reset(&mut r);
+        env.step(&IN);
+        env.end_interaction(&mut r);
+    }
+}

@@ -1,0 +1,247 @@
+//! Circle-N: Circle geometry with a continuous distribution of partners, each a fixed step.
+
+use std::f32::consts::{PI, TAU};
+
+use rand::Rng;
+use rand::rngs::StdRng;
+
+use super::circle::{self, ACTION_BOUND, HOME, circle_spec, point, wrap};
+use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
+
+/// A new partner's fixed step, drawn uniformly in `[-π, π]`.
+pub fn random_step(rng: &mut StdRng) -> f32 {
+    rng.random_range(-PI..=PI)
+}
+
+/// The Circle-N environment.
+///
+/// The partner's "dynamics" is a single number, its step, so there is no enum of dynamics here:
+/// a new partner is a new step and the next value of the counter [`CircleN::partner_id`].
+#[derive(Clone, Debug)]
+pub struct CircleN {
+    spec: EnvSpec,
+    config: EnvConfig,
+    ego: Ego,
+    /// The partner's hiding angle, in `[0, 2π)`.
+    pub theta: f32,
+    /// The current partner's fixed step: θ += step after every interaction.
+    pub step: f32,
+    /// How many partners have arrived since [`Environment::reset`] (0 for the first one).
+    pub partner_id: u64,
+}
+
+impl CircleN {
+    /// A Circle-N environment; call [`Environment::reset`] before the first step.
+    pub fn new(config: EnvConfig) -> Self {
+        Self {
+            spec: circle_spec("circle-n"),
+            config,
+            ego: Ego::new(&HOME, ACTION_BOUND),
+            theta: 0.0,
+            step: 0.0,
+            partner_id: 0,
+        }
+    }
+}
+
+impl Environment for CircleN {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, rng: &mut StdRng) {
+        self.step = random_step(rng);
+        self.partner_id = 0;
+        self.theta = rng.random_range(0.0..TAU);
+        self.ego.go_home();
+    }
+
+    fn state(&self) -> &[f32] {
+        &self.ego.state
+    }
+
+    fn timestep(&self) -> usize {
+        self.ego.t
+    }
+
+    fn step(&mut self, action: &[f32]) -> Step {
+        let last = self.ego.apply(action);
+        Step {
+            state: self.ego.state.clone(),
+            reward: circle::reward(&self.ego.state, self.theta, self.config.reward_scale),
+            last,
+        }
+    }
+
+    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+        self.ego.assert_finished();
+        let outcome = Outcome {
+            partner: self.partner(),
+            measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
+        };
+        if chance(rng, self.config.p_switch) {
+            self.step = random_step(rng);
+            self.partner_id += 1;
+        }
+        // No random θ reset in Circle-N: the step alone moves the partner.
+        self.theta = wrap(self.theta + self.step);
+        self.ego.go_home();
+        outcome
+    }
+
+    fn partner(&self) -> u64 {
+        self.partner_id
+    }
+
+    fn oracle(&self) -> Vec<f32> {
+        point(self.theta).to_vec()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::testing::{play_constant, rng};
+
+    fn no_switch() -> EnvConfig {
+        EnvConfig {
+            p_switch: 0.0,
+            p_reset: 0.0,
+            ..EnvConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_partner_adds_its_fixed_step_whatever_the_ego_does() {
+        for action in [[0.2, 0.2], [0.0, 0.0]] {
+            let mut env = CircleN::new(no_switch());
+            let mut r = rng(3);
+            env.reset(&mut r);
+            env.theta = 1.0;
+            env.step = -0.7;
+            play_constant(&mut env, &action);
+            env.end_interaction(&mut r);
+            assert!((env.theta - 0.3).abs() < 1e-5, "{}", env.theta);
+        }
+    }
+
+    #[test]
+    fn new_steps_lie_within_a_half_turn_either_way() {
+        let mut r = rng(5);
+        let steps: Vec<f32> = (0..1000).map(|_| random_step(&mut r)).collect();
+        assert!(steps.iter().all(|s| (-PI..=PI).contains(s)));
+        assert!(steps.iter().any(|s| *s < -2.5) && steps.iter().any(|s| *s > 2.5));
+    }
+
+    #[test]
+    fn a_new_partner_gets_the_next_id_and_a_new_step() {
+        let mut env = CircleN::new(EnvConfig {
+            p_switch: 1.0,
+            ..no_switch()
+        });
+        let mut r = rng(4);
+        env.reset(&mut r);
+        assert_eq!(env.partner(), 0);
+        let first = env.step;
+        play_constant(&mut env, &[0.0, 0.0]);
+        let outcome = env.end_interaction(&mut r);
+        assert_eq!(
+            outcome.partner, 0,
+            "the outcome belongs to the finished interaction"
+        );
+        assert_eq!(env.partner(), 1);
+        assert_ne!(env.step, first);
+    }
+
+    #[test]
+    fn reward_of_a_known_trajectory() {
+        // Partner at θ = π/2, i.e. (0, 1); the ego climbs 0.05 per step from (0, 0.5), so its
+        // distance after step k is 0.5 − 0.05·k and the total is −100·Σ(0.5 − 0.05k) = −225.
+        let mut env = CircleN::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        env.theta = PI / 2.0;
+        let total = play_constant(&mut env, &[0.0, 0.05]);
+        assert!((total + 225.0).abs() < 1e-3, "{total}");
+    }
+
+    #[test]
+    fn the_measure_is_the_final_distance_to_the_partner() {
+        // The ego stays home at (0, 0.5); the partner at (1, 0) is √1.25 away.
+        let mut env = CircleN::new(no_switch());
+        let mut r = rng(1);
+        env.reset(&mut r);
+        env.theta = 0.0;
+        play_constant(&mut env, &[0.0, 0.0]);
+        let outcome = env.end_interaction(&mut r);
+        assert_eq!(env.spec().measures, ["distance"]);
+        assert!((outcome.measures[0] - 1.25f64.sqrt()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_oracle_sees_the_hiding_place() {
+        let mut env = CircleN::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        env.theta = PI / 2.0;
+        let o = env.oracle();
+        assert!(o[0].abs() < 1e-5 && (o[1] - 1.0).abs() < 1e-5);
+    }
+}
+
+/// Checks that hold for every environment: switching frequency and seeding.
+#[cfg(test)]
+mod cross_environment_tests {
+    use super::*;
+    use crate::envs::testing::rng;
+    use crate::envs::{EnvKind, HORIZON};
+
+    /// Counts the partners that arrived over `boundaries` interactions of Circle-N.
+    fn new_partners(p_switch: f64, boundaries: usize) -> u64 {
+        let mut env = CircleN::new(EnvConfig {
+            p_switch,
+            ..EnvConfig::default()
+        });
+        let mut r = rng(11);
+        env.reset(&mut r);
+        for _ in 0..boundaries {
+            for _ in 0..HORIZON {
+                env.step(&[0.0, 0.0]);
+            }
+            env.end_interaction(&mut r);
+        }
+        env.partner()
+    }
+
+    #[test]
+    fn partners_switch_as_often_as_p_switch_says() {
+        // Binomial(5000, 0.2): mean 1000, standard deviation √800 ≈ 28.3.
+        let n = new_partners(0.2, 5000) as f64;
+        assert!((n - 1000.0).abs() < 4.0 * 800f64.sqrt(), "{n}");
+        assert_eq!(new_partners(0.0, 5000), 0);
+    }
+
+    /// Rewards and measures of 200 interactions with random actions from a fixed seed.
+    fn run(kind: EnvKind, env_seed: u64) -> (Vec<f32>, Vec<Vec<f64>>) {
+        let mut env = kind.build(EnvConfig::default());
+        let mut r = rng(env_seed);
+        let mut actions = rng(99);
+        let dim = env.spec().action_dim;
+        env.reset(&mut r);
+        let (mut rewards, mut measures) = (Vec::new(), Vec::new());
+        for _ in 0..200 {
+            for _ in 0..HORIZON {
+                let a: Vec<f32> = (0..dim).map(|_| actions.random_range(-1.0..=1.0)).collect();
+                rewards.push(env.step(&a).reward);
+            }
+            measures.push(env.end_interaction(&mut r).measures);
+        }
+        (rewards, measures)
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_run_in_every_environment() {
+        for kind in EnvKind::ALL {
+            assert_eq!(run(kind, 1), run(kind, 1), "{kind}");
+            assert_ne!(run(kind, 1), run(kind, 2), "{kind}");
+        }
+    }
+}

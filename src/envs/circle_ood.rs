@@ -1,0 +1,304 @@
+//! Circle with the four crowd-sourced out-of-distribution partners (paper, "New Dynamics").
+
+use std::f32::consts::{PI, TAU};
+
+use rand::Rng;
+use rand::rngs::StdRng;
+
+use super::circle::{self, ACTION_BOUND, HOME, angle_of, circle_spec, point, wrap};
+use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
+
+/// The four out-of-distribution rules; φ is the angle of the ego's final position.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OodRule {
+    /// If the ego ended closer to the partner than it started, θ += π/3; otherwise unchanged.
+    New1,
+    /// θ drawn uniformly in the quadrant opposite the ego: `[φ + 3π/4, φ + 5π/4]`.
+    New2,
+    /// θ = φ + π, the point opposite the ego.
+    New3,
+    /// If the ego ended at x > 0, θ = π; otherwise θ = 0.
+    New4,
+}
+
+impl OodRule {
+    /// All four, in the paper's order.
+    pub const ALL: [OodRule; 4] = [Self::New1, Self::New2, Self::New3, Self::New4];
+
+    /// Draws one uniformly.
+    pub fn random(rng: &mut StdRng) -> Self {
+        Self::ALL[rng.random_range(0..Self::ALL.len())]
+    }
+
+    /// The id reported as the partner (0 to 3).
+    pub fn id(self) -> u64 {
+        self as u64
+    }
+
+    /// The next hiding angle, given the ego's final position of the interaction.
+    ///
+    /// Only [`OodRule::New2`] draws from `rng`.
+    pub fn next_theta(self, theta: f32, ego_final: &[f32], rng: &mut StdRng) -> f32 {
+        let phi = angle_of(ego_final);
+        match self {
+            Self::New1 => {
+                let partner = point(theta);
+                if distance(ego_final, &partner) < distance(&HOME, &partner) {
+                    wrap(theta + PI / 3.0)
+                } else {
+                    theta
+                }
+            }
+            Self::New2 => wrap(rng.random_range(phi + 0.75 * PI..=phi + 1.25 * PI)),
+            Self::New3 => wrap(phi + PI),
+            Self::New4 if ego_final[0] > 0.0 => PI,
+            Self::New4 => 0.0,
+        }
+    }
+}
+
+/// Circle with an out-of-distribution partner.
+#[derive(Clone, Debug)]
+pub struct CircleOod {
+    spec: EnvSpec,
+    config: EnvConfig,
+    ego: Ego,
+    /// False for [`CircleOod::with_rule`]: the rule never changes.
+    switching: bool,
+    /// The partner's hiding angle, in `[0, 2π)`.
+    pub theta: f32,
+    /// The partner's current rule.
+    pub rule: OodRule,
+}
+
+impl CircleOod {
+    /// Switches among the four rules with `config.p_switch`; call [`Environment::reset`] first.
+    pub fn new(config: EnvConfig) -> Self {
+        Self {
+            spec: circle_spec("circle-ood"),
+            config,
+            ego: Ego::new(&HOME, ACTION_BOUND),
+            switching: true,
+            theta: 0.0,
+            rule: OodRule::New1,
+        }
+    }
+
+    /// Keeps `rule` for the whole run (`config.p_switch` is ignored).
+    pub fn with_rule(config: EnvConfig, rule: OodRule) -> Self {
+        Self {
+            switching: false,
+            rule,
+            ..Self::new(config)
+        }
+    }
+}
+
+impl Environment for CircleOod {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, rng: &mut StdRng) {
+        // Draw even for a fixed rule so that both kinds of run consume the RNG alike.
+        let rule = OodRule::random(rng);
+        if self.switching {
+            self.rule = rule;
+        }
+        self.theta = rng.random_range(0.0..TAU);
+        self.ego.go_home();
+    }
+
+    fn state(&self) -> &[f32] {
+        &self.ego.state
+    }
+
+    fn timestep(&self) -> usize {
+        self.ego.t
+    }
+
+    fn step(&mut self, action: &[f32]) -> Step {
+        let last = self.ego.apply(action);
+        Step {
+            state: self.ego.state.clone(),
+            reward: circle::reward(&self.ego.state, self.theta, self.config.reward_scale),
+            last,
+        }
+    }
+
+    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+        self.ego.assert_finished();
+        let outcome = Outcome {
+            partner: self.partner(),
+            measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
+        };
+        let p_switch = if self.switching {
+            self.config.p_switch
+        } else {
+            0.0
+        };
+        if chance(rng, p_switch) {
+            self.rule = OodRule::random(rng);
+        }
+        // No random θ reset for these partners.
+        self.theta = self.rule.next_theta(self.theta, &self.ego.state, rng);
+        self.ego.go_home();
+        outcome
+    }
+
+    fn partner(&self) -> u64 {
+        self.rule.id()
+    }
+
+    fn oracle(&self) -> Vec<f32> {
+        point(self.theta).to_vec()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::testing::{play_constant, rng};
+
+    const EPS: f32 = 1e-5;
+
+    fn close(a: f32, b: f32) -> bool {
+        (wrap(a - b + PI) - PI).abs() < EPS
+    }
+
+    fn config() -> EnvConfig {
+        EnvConfig {
+            p_switch: 0.0,
+            p_reset: 0.0,
+            ..EnvConfig::default()
+        }
+    }
+
+    /// Plays one interaction from θ = `theta` with a constant action; returns the new θ.
+    fn after_one_interaction(rule: OodRule, theta: f32, action: [f32; 2], seed: u64) -> f32 {
+        let mut env = CircleOod::with_rule(config(), rule);
+        let mut r = rng(seed);
+        env.reset(&mut r);
+        env.theta = theta;
+        play_constant(&mut env, &action);
+        env.end_interaction(&mut r);
+        env.theta
+    }
+
+    #[test]
+    fn new_one_moves_a_sixth_turn_when_the_ego_ended_closer() {
+        // Partner at (0, 1); the ego climbs from (0, 0.5) to (0, 1).
+        let after = after_one_interaction(OodRule::New1, PI / 2.0, [0.0, 0.05], 1);
+        assert!(close(after, PI / 2.0 + PI / 3.0), "{after}");
+    }
+
+    #[test]
+    fn new_one_stays_when_the_ego_did_not_end_closer() {
+        for action in [[0.0, -0.05], [0.0, 0.0]] {
+            let after = after_one_interaction(OodRule::New1, PI / 2.0, action, 1);
+            assert!(close(after, PI / 2.0), "{after}");
+        }
+    }
+
+    #[test]
+    fn new_two_hides_in_the_quadrant_opposite_the_ego() {
+        // The ego ends at (2, 0.5): φ = atan2(0.5, 2).
+        let phi = 0.5f32.atan2(2.0);
+        for seed in 0..50 {
+            let after = after_one_interaction(OodRule::New2, 1.0, [0.2, 0.0], seed);
+            let offset = wrap(after - phi);
+            assert!(
+                (0.75 * PI - EPS..=1.25 * PI + EPS).contains(&offset),
+                "{offset}"
+            );
+        }
+    }
+
+    #[test]
+    fn new_three_hides_opposite_the_ego() {
+        // The ego ends at (−1, 0.5): the opposite point is at angle atan2(−0.5, 1).
+        let after = after_one_interaction(OodRule::New3, 1.0, [-0.1, 0.0], 1);
+        assert!(close(after, (-0.5f32).atan2(1.0)), "{after}");
+    }
+
+    #[test]
+    fn new_four_hides_at_pi_when_the_ego_ends_right_of_the_centre() {
+        let after = after_one_interaction(OodRule::New4, 1.0, [0.05, 0.0], 1);
+        assert!(close(after, PI), "{after}");
+    }
+
+    #[test]
+    fn new_four_hides_at_zero_when_the_ego_does_not_end_right_of_the_centre() {
+        for action in [[-0.05, 0.0], [0.0, 0.0]] {
+            let after = after_one_interaction(OodRule::New4, 1.0, action, 1);
+            assert!(close(after, 0.0), "{after}");
+        }
+    }
+
+    #[test]
+    fn a_fixed_rule_never_switches() {
+        let mut env = CircleOod::with_rule(
+            EnvConfig {
+                p_switch: 1.0,
+                ..config()
+            },
+            OodRule::New3,
+        );
+        let mut r = rng(2);
+        env.reset(&mut r);
+        for _ in 0..20 {
+            play_constant(&mut env, &[0.1, 0.1]);
+            env.end_interaction(&mut r);
+            assert_eq!(env.rule, OodRule::New3);
+        }
+    }
+
+    #[test]
+    fn the_default_environment_switches_among_all_four_rules() {
+        let mut env = CircleOod::new(EnvConfig {
+            p_switch: 1.0,
+            ..config()
+        });
+        let mut r = rng(2);
+        env.reset(&mut r);
+        let mut seen = [false; 4];
+        for _ in 0..100 {
+            play_constant(&mut env, &[0.1, 0.1]);
+            env.end_interaction(&mut r);
+            seen[env.partner() as usize] = true;
+        }
+        assert_eq!(seen, [true; 4]);
+    }
+
+    #[test]
+    fn reward_of_a_known_trajectory() {
+        // Partner at (0, 1); the ego climbs 0.05 per step from (0, 0.5): −100·Σ(0.5 − 0.05k) = −225.
+        let mut env = CircleOod::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        env.theta = PI / 2.0;
+        let total = play_constant(&mut env, &[0.0, 0.05]);
+        assert!((total + 225.0).abs() < 1e-3, "{total}");
+    }
+
+    #[test]
+    fn the_measure_is_the_final_distance_to_the_partner() {
+        // The ego ends at (0, 1) and the partner hides at (0, −1): distance 2.
+        let mut env = CircleOod::with_rule(config(), OodRule::New3);
+        let mut r = rng(1);
+        env.reset(&mut r);
+        env.theta = 1.5 * PI;
+        play_constant(&mut env, &[0.0, 0.05]);
+        let outcome = env.end_interaction(&mut r);
+        assert_eq!(outcome.partner, OodRule::New3.id());
+        assert!((outcome.measures[0] - 2.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_oracle_sees_the_hiding_place() {
+        let mut env = CircleOod::new(EnvConfig::default());
+        env.reset(&mut rng(1));
+        env.theta = PI;
+        let o = env.oracle();
+        assert!((o[0] + 1.0).abs() < EPS && o[1].abs() < EPS);
+    }
+}

@@ -1,0 +1,5 @@
+//! End-to-end tests of the `rili` command line, running the real binary.
+
+mod helpers;
+mod learning;
+mod simulate;
