@@ -9,6 +9,7 @@ pub mod checkpoint;
 pub mod lili;
 pub mod memory;
 pub mod nets;
+pub mod planner;
 pub mod rili;
 pub mod sac;
 
@@ -18,6 +19,7 @@ use burn::config::Config;
 
 pub use agent::{Agent, Losses, Mode, Plan};
 pub use memory::{Interaction, Memory};
+pub use planner::Planner;
 
 /// The learning methods.
 #[derive(

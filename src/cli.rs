@@ -1,8 +1,11 @@
 //! The command line: one module per subcommand, each with `Opts` and `run(opts)`.
 
 pub mod bench;
+pub mod bench_serve;
+pub mod pretrain;
 pub mod serve;
 pub mod simulate;
+pub mod stats;
 
 use clap::{Parser, Subcommand};
 
@@ -22,8 +25,12 @@ pub enum Command {
     Serve(serve::Opts),
     /// Run one method in one environment and write its interactions and summary.
     Simulate(simulate::Opts),
+    /// Pretrain a study's robots on simulated humans before the first participant.
+    Pretrain(pretrain::Opts),
     /// Time the learning update.
     Bench(bench::Opts),
+    /// Statistics for experimenters who bring their own data.
+    Stats(stats::Opts),
 }
 
 /// Runs the parsed command.
@@ -32,6 +39,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Serve(opts) => serve::run(opts),
         Command::Simulate(opts) => simulate::run(opts),
         Command::Bench(opts) => bench::run(opts),
+        Command::Pretrain(opts) => pretrain::run(opts),
+        Command::Stats(opts) => stats::run(opts),
     }
 }
 

@@ -169,6 +169,14 @@ impl Simulation {
         }
     }
 
+    /// Gives back the learning agent at the end of a run.
+    pub fn into_agent(self) -> Option<Agent> {
+        match self.policy {
+            Policy::Agent(a) => Some(*a),
+            Policy::Zero | Policy::Random => None,
+        }
+    }
+
     /// The environment's measure names, for the CSV header.
     pub fn measure_names(&self) -> &'static [&'static str] {
         self.env.spec().measures

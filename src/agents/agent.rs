@@ -2,12 +2,13 @@
 
 use burn::module::Module;
 use burn::prelude::*;
+use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
 
 use super::lili::{self, Lili, LiliNets, PairBatch};
 use super::memory::{Interaction, Memory};
-use super::nets::{cpu_device, matrix, normal_vec, values};
+use super::nets::{cpu_device, matrix, values};
+use super::planner::{Planner, PlannerRep};
 use super::rili::{self, Rili, RiliNets, WindowBatch};
 use super::sac::{Sac, SacLosses, SacSettings, Transitions};
 use super::{AgentConfig, Method};
@@ -189,37 +190,33 @@ impl Agent {
         self.interactions_seen < self.config.random_interactions
     }
 
-    /// The latent for the next interaction from the partner's recent history (oldest first).
-    ///
-    /// Zeros until [`Agent::history_len`] interactions exist.
-    pub fn latent(&self, history: &[Interaction], rng: &mut StdRng) -> Vec<f32> {
-        let k = self.history_len();
-        if k == 0 {
-            return Vec::new();
-        }
-        if history.len() < k {
-            return vec![0.0; self.latent_dim()];
-        }
-        let recent = &history[history.len() - k..];
-        let mut taus = Vec::new();
-        for i in recent {
-            i.tau_into(&mut taus);
-        }
-        let inner = self.device.clone().inner();
-        let taus = matrix(taus.clone(), k, taus.len() / k, &inner);
-        match &self.rep {
-            Representation::Rili(r) => {
-                let nets = r.nets.valid();
-                let z = nets.strategies(taus);
-                let zd = z.dims()[1];
-                values(nets.latents(z.reshape([1, k, zd]), rng))
-            }
-            Representation::Lili(l) => values(l.nets.valid().encode(taus)),
-            Representation::None => unreachable!("methods without a latent return early"),
+    /// A frozen copy of the policy and representation for inference (no graph, no
+    /// optimisers, no memory): the study server plans with it while learning goes on.
+    pub fn planner(&self) -> Planner {
+        let rep = match &self.rep {
+            Representation::Rili(r) => PlannerRep::Rili(r.nets.valid()),
+            Representation::Lili(l) => PlannerRep::Lili(l.nets.valid()),
+            Representation::None => PlannerRep::None,
+        };
+        Planner {
+            method: self.method,
+            spec: self.spec.clone(),
+            latent_dim: self.latent_dim(),
+            history_len: self.history_len(),
+            exploring: self.exploring(),
+            updates: self.updates,
+            actor: self.sac.actor.valid(),
+            rep,
+            device: self.device.clone().inner(),
         }
     }
 
-    /// One action for the current state, the interaction's latent and the Oracle's view.
+    /// The latent for the next interaction; see [`Planner::latent`].
+    pub fn latent(&self, history: &[Interaction], rng: &mut StdRng) -> Vec<f32> {
+        self.planner().latent(history, rng)
+    }
+
+    /// One action; see [`Planner::act`].
     pub fn act(
         &self,
         state: &[f32],
@@ -228,27 +225,10 @@ impl Agent {
         mode: Mode,
         rng: &mut StdRng,
     ) -> Vec<f32> {
-        let a = self.spec.action_dim;
-        if mode == Mode::Explore && self.exploring() {
-            let b = self.spec.action_bound;
-            return (0..a).map(|_| rng.random_range(-b..=b)).collect();
-        }
-        let mut obs = Vec::with_capacity(self.sac.obs_dim());
-        obs.extend_from_slice(state);
-        obs.extend_from_slice(latent);
-        if self.method == Method::Oracle {
-            obs.extend_from_slice(oracle);
-        }
-        match mode {
-            Mode::Greedy => self.sac.act(&obs, None),
-            Mode::Explore | Mode::Sample => self.sac.act(&obs, Some(&normal_vec(a, rng))),
-        }
+        self.planner().act(state, latent, oracle, mode, rng)
     }
 
-    /// Plans a whole interaction before it starts (the study server stores this plan before
-    /// the participant chooses). `transition` is the ego's own motion, `(state, action) -> state`.
-    ///
-    /// Not for the Oracle, whose view of the partner can change within an interaction.
+    /// A whole interaction planned ahead; see [`Planner::plan`].
     pub fn plan(
         &self,
         history: &[Interaction],
@@ -256,26 +236,7 @@ impl Agent {
         mode: Mode,
         rng: &mut StdRng,
     ) -> Plan {
-        assert_ne!(
-            self.method,
-            Method::Oracle,
-            "the Oracle cannot plan without the partner"
-        );
-        let latent = self.latent(history, rng);
-        let mut state = self.spec.home.clone();
-        let mut states = state.clone();
-        let mut actions = Vec::new();
-        for _ in 0..HORIZON {
-            let a = self.act(&state, &latent, &[], mode, rng);
-            state = transition(&state, &a);
-            states.extend_from_slice(&state);
-            actions.extend_from_slice(&a);
-        }
-        Plan {
-            latent,
-            states,
-            actions,
-        }
+        self.planner().plan(history, transition, mode, rng)
     }
 
     /// Stores a finished interaction at the end of `stream` (one partner's sequence).

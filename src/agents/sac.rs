@@ -9,7 +9,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::rngs::StdRng;
 
-use super::nets::{Activation, Mlp, fast_tanh, matrix, normal, values};
+use super::nets::{Activation, Mlp, fast_tanh, matrix, normal};
 
 /// ln(2π) / 2, the constant of the Gaussian log-density.
 const HALF_LN_TAU: f32 = 0.918_938_5;
@@ -175,20 +175,6 @@ impl Sac {
     /// Size of the observation the policy sees.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
-    }
-
-    /// One action for one observation: sampled with noise `eps`, or greedy when `eps` is `None`.
-    pub fn act(&self, obs: &[f32], eps: Option<&[f32]>) -> Vec<f32> {
-        let actor = self.actor.valid();
-        let x = matrix(obs.to_vec(), 1, self.obs_dim, &self.inner);
-        let a = match eps {
-            Some(e) => {
-                let e = matrix(e.to_vec(), 1, self.action_dim, &self.inner);
-                actor.sample(x, e).0
-            }
-            None => actor.greedy(x),
-        };
-        values(a)
     }
 
     /// One critic step, one actor step and one target update on `batch`.

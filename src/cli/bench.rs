@@ -34,6 +34,15 @@ pub enum What {
         #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
         iters: u64,
     },
+    /// The study server under load: bots play tag over HTTP while the robots learn.
+    Serve {
+        /// Simulated participants playing at once.
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=256))]
+        participants: u64,
+        /// Interactions per robot each participant plays.
+        #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(i64).range(1..=5000))]
+        interactions: i64,
+    },
 }
 
 /// What `rili bench update` prints.
@@ -59,9 +68,23 @@ pub struct UpdateReport {
 
 /// Runs the benchmark and prints its JSON report.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
-    let What::Update { method, env, iters } = opts.what;
-    let report = time_update(method, env, iters)?;
-    println!("{}", serde_json::to_string(&report)?);
+    let json = match opts.what {
+        What::Update { method, env, iters } => {
+            serde_json::to_string(&time_update(method, env, iters)?)?
+        }
+        What::Serve {
+            participants,
+            interactions,
+        } => {
+            let runtime = tokio::runtime::Builder::new_multi_thread()
+                .enable_all()
+                .build()?;
+            serde_json::to_string(
+                &runtime.block_on(super::bench_serve::run(participants, interactions))?,
+            )?
+        }
+    };
+    println!("{json}");
     Ok(())
 }
 

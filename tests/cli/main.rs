@@ -2,4 +2,5 @@
 
 mod helpers;
 mod learning;
+mod serve;
 mod simulate;

@@ -221,9 +221,3 @@ fn learning_flags_need_a_learning_method() {
         "{err}"
     );
 }
-
-#[test]
-fn serve_says_plainly_that_it_is_not_built_yet() {
-    let err = rili_err(&["serve"]);
-    assert!(err.contains("not built yet"), "{err}");
-}

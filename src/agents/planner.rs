@@ -1,0 +1,149 @@
+//! Inference without learning: a frozen snapshot of an agent's policy and representation.
+
+use burn::prelude::*;
+use rand::Rng;
+use rand::rngs::StdRng;
+
+use super::Method;
+use super::agent::{Mode, Plan};
+use super::lili::LiliNets;
+use super::memory::Interaction;
+use super::nets::{matrix, normal_vec, values};
+use super::rili::RiliNets;
+use super::sac::Actor;
+use crate::envs::{EnvSpec, HORIZON};
+
+/// The representation networks of a snapshot.
+pub(super) enum PlannerRep {
+    None,
+    Rili(RiliNets),
+    Lili(LiliNets),
+}
+
+/// A frozen agent for choosing actions: cheap to share (`Send + Sync`) and never blocked by
+/// a learning step. Made by [`super::Agent::planner`].
+pub struct Planner {
+    pub(super) method: Method,
+    pub(super) spec: EnvSpec,
+    pub(super) latent_dim: usize,
+    pub(super) history_len: usize,
+    pub(super) exploring: bool,
+    pub(super) updates: u64,
+    pub(super) actor: Actor,
+    pub(super) rep: PlannerRep,
+    pub(super) device: Device,
+}
+
+impl Planner {
+    /// The method of the agent this snapshot came from.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// The agent's update count when the snapshot was taken.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// How many past interactions the latent is computed from.
+    pub fn history_len(&self) -> usize {
+        self.history_len
+    }
+
+    /// True while [`Mode::Explore`] gives uniformly random actions.
+    pub fn exploring(&self) -> bool {
+        self.exploring
+    }
+
+    /// The latent for the next interaction from the partner's recent history (oldest first).
+    ///
+    /// Zeros until [`Planner::history_len`] interactions exist; empty for SAC and Oracle.
+    pub fn latent(&self, history: &[Interaction], rng: &mut StdRng) -> Vec<f32> {
+        let k = self.history_len;
+        if k == 0 {
+            return Vec::new();
+        }
+        if history.len() < k {
+            return vec![0.0; self.latent_dim];
+        }
+        let mut taus = Vec::new();
+        for i in &history[history.len() - k..] {
+            i.tau_into(&mut taus);
+        }
+        let tau_dim = taus.len() / k;
+        let taus = matrix(taus, k, tau_dim, &self.device);
+        match &self.rep {
+            PlannerRep::Rili(nets) => {
+                let z = nets.strategies(taus);
+                let zd = z.dims()[1];
+                values(nets.latents(z.reshape([1, k, zd]), rng))
+            }
+            PlannerRep::Lili(nets) => values(nets.encode(taus)),
+            PlannerRep::None => unreachable!("methods without a latent return early"),
+        }
+    }
+
+    /// One action for the current state, the interaction's latent and the Oracle's view.
+    pub fn act(
+        &self,
+        state: &[f32],
+        latent: &[f32],
+        oracle: &[f32],
+        mode: Mode,
+        rng: &mut StdRng,
+    ) -> Vec<f32> {
+        let a = self.spec.action_dim;
+        if mode == Mode::Explore && self.exploring {
+            let b = self.spec.action_bound;
+            return (0..a).map(|_| rng.random_range(-b..=b)).collect();
+        }
+        let mut obs = Vec::with_capacity(state.len() + latent.len() + oracle.len());
+        obs.extend_from_slice(state);
+        obs.extend_from_slice(latent);
+        if self.method == Method::Oracle {
+            obs.extend_from_slice(oracle);
+        }
+        let x = matrix(obs.clone(), 1, obs.len(), &self.device);
+        let action = match mode {
+            Mode::Greedy => self.actor.greedy(x),
+            Mode::Explore | Mode::Sample => {
+                let eps = matrix(normal_vec(a, rng), 1, a, &self.device);
+                self.actor.sample(x, eps).0
+            }
+        };
+        values(action)
+    }
+
+    /// Plans a whole interaction before it starts (the study server stores this plan before
+    /// the participant chooses). `transition` is the ego's own motion, `(state, action) -> state`.
+    ///
+    /// Not for the Oracle, whose view of the partner can change within an interaction.
+    pub fn plan(
+        &self,
+        history: &[Interaction],
+        transition: impl Fn(&[f32], &[f32]) -> Vec<f32>,
+        mode: Mode,
+        rng: &mut StdRng,
+    ) -> Plan {
+        assert_ne!(
+            self.method,
+            Method::Oracle,
+            "the Oracle cannot plan without the partner"
+        );
+        let latent = self.latent(history, rng);
+        let mut state = self.spec.home.clone();
+        let mut states = state.clone();
+        let mut actions = Vec::new();
+        for _ in 0..HORIZON {
+            let a = self.act(&state, &latent, &[], mode, rng);
+            state = transition(&state, &a);
+            states.extend_from_slice(&state);
+            actions.extend_from_slice(&a);
+        }
+        Plan {
+            latent,
+            states,
+            actions,
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! `rili pretrain --study blocks`: pretrains a study's two robots on simulated humans before
+//! the first participant, with a progress bar, so that `serve` opens the study at once.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use crate::agents::Method;
+use crate::db::study;
+use crate::web::server::{self, ServerOptions};
+
+/// Options of `rili pretrain`.
+#[derive(Debug, clap::Args)]
+pub struct Opts {
+    /// The study whose robots to pretrain (the blocks study is the one the paper pretrains).
+    #[arg(long, default_value = "blocks")]
+    pub study: String,
+    /// The data directory `serve` uses.
+    #[arg(long, env = "RILI_DATA_DIR", default_value = "./rili-data")]
+    pub data_dir: PathBuf,
+    /// Simulated-human interactions per robot.
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub pretrain_interactions: u64,
+    /// Seed of the agents.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// Pretrains both robots at once (one core each) and saves their checkpoints.
+pub fn run(opts: Opts) -> anyhow::Result<()> {
+    let serve = crate::cli::serve::Opts {
+        addr: "127.0.0.1:0".parse().expect("a valid address"),
+        data_dir: opts.data_dir.clone(),
+        tag_interactions: 100,
+        blocks_interactions: 30,
+        practice_interactions: 3,
+        pretrain_interactions: opts.pretrain_interactions,
+        seed: opts.seed,
+        save_every_s: 60,
+    };
+    let server_opts: ServerOptions = serve.server_options();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let pool = server::open(&server_opts).await?;
+        let Some(s) = study::by_slug(&pool, &opts.study).await? else {
+            bail!("--study {}: no such study in {}", opts.study, opts.data_dir.display());
+        };
+        if s.game != "blocks" {
+            bail!("--study {}: only blocks studies are pretrained (tag robots learn from scratch)", s.slug);
+        }
+        for m in [Method::Rili, Method::Lili] {
+            let ckpt = server::agent_stem(&opts.data_dir, &s.slug, m).with_extension("ckpt");
+            if ckpt.exists() {
+                bail!("{} exists: the {m} robot of {} is trained already (remove it to pretrain again)", ckpt.display(), s.slug);
+            }
+        }
+        let bars = MultiProgress::new();
+        let style = ProgressStyle::with_template("{prefix:>12} [{elapsed_precise}] {wide_bar} {pos}/{len} ETA {eta}")
+            .expect("valid template");
+        let mut learners = Vec::new();
+        for m in [Method::Rili, Method::Lili] {
+            let bar = bars.add(ProgressBar::new(opts.pretrain_interactions).with_style(style.clone()));
+            bar.set_prefix(format!("robot {}", if m == Method::Rili { 'A' } else { 'B' }));
+            learners.push((server::start_learner(&pool, &server_opts, &s, m).await?, bar, m));
+        }
+        loop {
+            let mut all = true;
+            for (l, bar, m) in &learners {
+                let st = l.status();
+                if let Some(e) = st.error {
+                    bail!("pretraining the {m} robot failed: {e}");
+                }
+                if let Some((done, _)) = st.pretraining {
+                    bar.set_position(done);
+                }
+                all &= st.ready;
+            }
+            if all {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(250)).await;
+        }
+        for (l, bar, m) in learners {
+            let st = l.status();
+            bar.finish_and_clear();
+            tokio::task::spawn_blocking(move || l.shutdown()).await?.context("saving the agent")?;
+            println!("{m}: pretrained on {} interactions, {} updates", opts.pretrain_interactions, st.updates);
+        }
+        Ok(())
+    })
+}

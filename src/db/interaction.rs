@@ -1,0 +1,168 @@
+//! The `interaction` table: one row per finished interaction, written before the response.
+
+use sqlx::SqliteExecutor;
+
+/// One stored interaction.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow, serde::Serialize)]
+pub struct InteractionRow {
+    /// Row id.
+    pub id: i64,
+    /// The participant.
+    pub participant_id: i64,
+    /// The study.
+    pub study_id: i64,
+    /// 0 practice, 1 or 2.
+    pub block: i64,
+    /// 1-based within the block.
+    pub idx: i64,
+    /// `rili`, `lili` or `scripted`.
+    pub method: String,
+    /// A practice interaction (never fed to the agents).
+    pub practice: bool,
+    /// Played by a bot.
+    pub is_bot: bool,
+    /// θ (tag) or the block index (blocks).
+    pub choice: f64,
+    /// JSON array of the 10 step rewards.
+    pub rewards: String,
+    /// Their total.
+    pub reward: f64,
+    /// Tag: final distance.
+    pub distance: Option<f64>,
+    /// Tag: caught.
+    pub caught: Option<bool>,
+    /// Tag: hid on the upper half.
+    pub upper_half: Option<bool>,
+    /// Blocks: the robot's block.
+    pub robot_block: Option<i64>,
+    /// Blocks: the participant's block.
+    pub human_block: Option<i64>,
+    /// Blocks: the two matched.
+    pub matched: Option<bool>,
+    /// The agent's update count when it planned.
+    pub updates_at_plan: i64,
+    /// Server receive time, epoch ms.
+    pub received_ms: i64,
+    /// Client-reported ms from showing the interaction to the choice.
+    pub client_ms: Option<i64>,
+}
+
+impl InteractionRow {
+    /// The step rewards as numbers.
+    pub fn rewards(&self) -> Vec<f32> {
+        serde_json::from_str(&self.rewards).expect("interactions store JSON arrays of numbers")
+    }
+}
+
+/// Stores an interaction; `Ok(false)` when one exists already for the same (participant,
+/// block, idx), which the caller then compares.
+pub async fn insert(db: impl SqliteExecutor<'_>, r: &InteractionRow) -> sqlx::Result<bool> {
+    let done = sqlx::query(
+        "insert into interaction (participant_id, study_id, block, idx, method, practice, is_bot, choice, rewards, \
+         reward, distance, caught, upper_half, robot_block, human_block, matched, updates_at_plan, received_ms, \
+         client_ms) values (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) on conflict do nothing",
+    )
+    .bind(r.participant_id)
+    .bind(r.study_id)
+    .bind(r.block)
+    .bind(r.idx)
+    .bind(&r.method)
+    .bind(r.practice)
+    .bind(r.is_bot)
+    .bind(r.choice)
+    .bind(&r.rewards)
+    .bind(r.reward)
+    .bind(r.distance)
+    .bind(r.caught)
+    .bind(r.upper_half)
+    .bind(r.robot_block)
+    .bind(r.human_block)
+    .bind(r.matched)
+    .bind(r.updates_at_plan)
+    .bind(r.received_ms)
+    .bind(r.client_ms)
+    .execute(db)
+    .await?;
+    Ok(done.rows_affected() == 1)
+}
+
+/// One interaction of a participant.
+pub async fn get(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+    idx: i64,
+) -> sqlx::Result<Option<InteractionRow>> {
+    sqlx::query_as("select * from interaction where participant_id = ? and block = ? and idx = ?")
+        .bind(participant_id)
+        .bind(block)
+        .bind(idx)
+        .fetch_optional(db)
+        .await
+}
+
+/// Interactions a participant has finished in a block.
+pub async fn count_in_block(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+) -> sqlx::Result<i64> {
+    sqlx::query_scalar("select count(*) from interaction where participant_id = ? and block = ?")
+        .bind(participant_id)
+        .bind(block)
+        .fetch_one(db)
+        .await
+}
+
+/// The last `k` interactions of a participant in a block, oldest first, with their plans'
+/// states and actions (what the agent needs for the latent).
+pub async fn recent_with_plans(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+    k: i64,
+) -> sqlx::Result<Vec<(String, String, String)>> {
+    let mut rows: Vec<(String, String, String)> = sqlx::query_as(
+        "select p.states, p.actions, i.rewards from interaction i join plan p \
+         on p.participant_id = i.participant_id and p.block = i.block and p.idx = i.idx \
+         where i.participant_id = ? and i.block = ? order by i.idx desc limit ?",
+    )
+    .bind(participant_id)
+    .bind(block)
+    .bind(k)
+    .fetch_all(db)
+    .await?;
+    rows.reverse();
+    Ok(rows)
+}
+
+/// Every non-practice interaction of a study and method with its plan, in storage order:
+/// `(participant, states, actions, rewards)`, to rebuild an agent's replay memory.
+pub async fn for_replay(
+    db: impl SqliteExecutor<'_>,
+    study_id: i64,
+    method: &str,
+) -> sqlx::Result<Vec<(i64, String, String, String)>> {
+    sqlx::query_as(
+        "select i.participant_id, p.states, p.actions, i.rewards from interaction i join plan p \
+         on p.participant_id = i.participant_id and p.block = i.block and p.idx = i.idx \
+         where i.study_id = ? and i.method = ? and i.practice = 0 order by i.id",
+    )
+    .bind(study_id)
+    .bind(method)
+    .fetch_all(db)
+    .await
+}
+
+/// Previous hiding place / block of a participant in a block (the latest stored choice).
+pub async fn last_choice(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+) -> sqlx::Result<Option<f64>> {
+    sqlx::query_scalar("select choice from interaction where participant_id = ? and block = ? order by idx desc limit 1")
+        .bind(participant_id)
+        .bind(block)
+        .fetch_optional(db)
+        .await
+}

@@ -1,0 +1,79 @@
+//! The `plan` table: the robot's plan of an interaction, stored before the choice.
+
+use sqlx::SqliteExecutor;
+
+/// One stored plan.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct PlanRow {
+    /// The participant.
+    pub participant_id: i64,
+    /// 0 practice, 1 or 2.
+    pub block: i64,
+    /// 1-based within the block.
+    pub idx: i64,
+    /// `rili`, `lili` or `scripted`.
+    pub method: String,
+    /// JSON array of the 11 states (flattened x, y pairs).
+    pub states: String,
+    /// JSON array of the 10 actions (flattened).
+    pub actions: String,
+    /// JSON array of the latent.
+    pub latent: String,
+    /// The agent's update count at planning time.
+    pub updates: i64,
+    /// sha256 of `states`, hex.
+    pub digest: String,
+    /// Planning time, epoch ms.
+    pub created_ms: i64,
+}
+
+impl PlanRow {
+    /// The states as numbers.
+    pub fn states(&self) -> Vec<f32> {
+        serde_json::from_str(&self.states).expect("plans store JSON arrays of numbers")
+    }
+
+    /// The actions as numbers.
+    pub fn actions(&self) -> Vec<f32> {
+        serde_json::from_str(&self.actions).expect("plans store JSON arrays of numbers")
+    }
+}
+
+/// Stores a plan unless one exists for the same interaction (a concurrent request made it
+/// first); either way returns the stored one, so every caller sees the same plan.
+pub async fn insert_or_get(db: &mut sqlx::SqliteConnection, p: &PlanRow) -> sqlx::Result<PlanRow> {
+    sqlx::query(
+        "insert into plan (participant_id, block, idx, method, states, actions, latent, updates, digest, created_ms) \
+         values (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) on conflict do nothing",
+    )
+    .bind(p.participant_id)
+    .bind(p.block)
+    .bind(p.idx)
+    .bind(&p.method)
+    .bind(&p.states)
+    .bind(&p.actions)
+    .bind(&p.latent)
+    .bind(p.updates)
+    .bind(&p.digest)
+    .bind(p.created_ms)
+    .execute(&mut *db)
+    .await?;
+    Ok(get(&mut *db, p.participant_id, p.block, p.idx)
+        .await?
+        .expect("just stored"))
+}
+
+/// The plan of one interaction.
+pub async fn get(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+    idx: i64,
+) -> sqlx::Result<Option<PlanRow>> {
+    sqlx::query_as("select * from plan where participant_id = ? and block = ? and idx = ?")
+        .bind(participant_id)
+        .bind(block)
+        .bind(idx)
+        .fetch_optional(db)
+        .await
+}

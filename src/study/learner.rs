@@ -1,0 +1,311 @@
+//! The shared learning agents of a study: one thread per agent, never in a request's way.
+//!
+//! A request plans with the latest published [`Planner`] snapshot and hands finished
+//! interactions over a channel; the thread stores them, runs the spec's schedule (ten updates
+//! per interaction once more than 50 are stored, catching up when idle), publishes a fresh
+//! snapshot after each interaction's worth of updates, and saves a checkpoint now and then and
+//! on shutdown.
+
+use std::path::PathBuf;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex, RwLock};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use serde::Serialize;
+
+use crate::agents::checkpoint::{load_memory, save_memory};
+use crate::agents::{Agent, AgentConfig, Interaction, Losses, Method, Planner};
+use crate::envs::{EnvConfig, HORIZON};
+use crate::sim::Simulation;
+use crate::study::Game;
+
+/// How a learner starts.
+#[derive(Clone, Debug)]
+pub struct LearnerOptions {
+    /// The method of the agent.
+    pub method: Method,
+    /// The study's game.
+    pub game: Game,
+    /// The checkpoint file, loaded when it exists and saved to.
+    pub checkpoint: PathBuf,
+    /// The pretraining replay memory, written after pretraining and loaded at each start.
+    pub pretraining_memory: PathBuf,
+    /// Interactions with simulated partners before the first participant (0: none).
+    pub pretrain_interactions: u64,
+    /// Seed of the agent's weights and of its learning draws.
+    pub seed: u64,
+    /// The stored interactions of this method, oldest first, with their stream (participant).
+    pub history: Vec<(u64, Interaction)>,
+    /// How often a checkpoint is saved while learning goes on.
+    pub save_every: Duration,
+    /// Hyper-parameters for a fresh agent.
+    pub config: AgentConfig,
+}
+
+/// What the dashboard and the pages show about a learner.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct LearnerStatus {
+    /// True once the agent can plan (after loading or pretraining).
+    pub ready: bool,
+    /// Updates done.
+    pub updates: u64,
+    /// Updates the schedule asks for so far.
+    pub target_updates: u64,
+    /// Interactions in the replay memory.
+    pub replay: usize,
+    /// Pretraining interactions done, of how many (when pretraining runs or ran).
+    pub pretraining: Option<(u64, u64)>,
+    /// The pretraining size this agent was made with.
+    pub pretrain_interactions: u64,
+    /// The losses of the last update.
+    pub last_losses: Option<Losses>,
+    /// Milliseconds since the epoch of the last checkpoint.
+    pub checkpoint_ms: Option<u64>,
+    /// Why the learner stopped, if it failed.
+    pub error: Option<String>,
+}
+
+enum Msg {
+    Observe(u64, Interaction),
+    Shutdown(Sender<anyhow::Result<()>>),
+}
+
+struct Shared {
+    planner: RwLock<Option<Arc<Planner>>>,
+    status: Mutex<LearnerStatus>,
+}
+
+/// A handle on one learning agent (cheap to clone).
+#[derive(Clone)]
+pub struct Learner {
+    method: Method,
+    tx: Sender<Msg>,
+    shared: Arc<Shared>,
+    thread: Arc<Mutex<Option<JoinHandle<()>>>>,
+}
+
+impl Learner {
+    /// Starts the agent's thread: load or create (and pretrain), rebuild memory, then learn.
+    pub fn start(opts: LearnerOptions) -> Learner {
+        let (tx, rx) = mpsc::channel();
+        let shared = Arc::new(Shared {
+            planner: RwLock::new(None),
+            status: Mutex::new(LearnerStatus {
+                pretrain_interactions: opts.pretrain_interactions,
+                ..LearnerStatus::default()
+            }),
+        });
+        let method = opts.method;
+        let worker = shared.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("learner-{}-{}", opts.game, method))
+            .spawn(move || {
+                if let Err(e) = run(opts, &rx, &worker) {
+                    tracing::error!("learner stopped: {e:#}");
+                    worker.status.lock().expect("status lock").error = Some(format!("{e:#}"));
+                    // Keep answering shutdown requests so the server can stop cleanly.
+                    while let Ok(msg) = rx.recv() {
+                        if let Msg::Shutdown(ack) = msg {
+                            let _ = ack.send(Ok(()));
+                        }
+                    }
+                }
+            })
+            .expect("spawning a learner thread");
+        Learner {
+            method,
+            tx,
+            shared,
+            thread: Arc::new(Mutex::new(Some(thread))),
+        }
+    }
+
+    /// The method of the agent.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// The latest snapshot to plan with; `None` until the agent is ready.
+    pub fn planner(&self) -> Option<Arc<Planner>> {
+        self.shared.planner.read().expect("planner lock").clone()
+    }
+
+    /// Hands a finished interaction of `stream` (a participant) to the agent.
+    pub fn observe(&self, stream: u64, interaction: Interaction) {
+        // A stopped learner has already logged why; the interaction is safe in the database.
+        let _ = self.tx.send(Msg::Observe(stream, interaction));
+    }
+
+    /// The learner's current state.
+    pub fn status(&self) -> LearnerStatus {
+        self.shared.status.lock().expect("status lock").clone()
+    }
+
+    /// Stops the thread after saving a checkpoint; waits for both.
+    pub fn shutdown(&self) -> anyhow::Result<()> {
+        let (ack, done) = mpsc::channel();
+        if self.tx.send(Msg::Shutdown(ack)).is_ok() {
+            done.recv().unwrap_or(Ok(()))?;
+        }
+        if let Some(t) = self.thread.lock().expect("thread lock").take() {
+            let _ = t.join();
+        }
+        Ok(())
+    }
+}
+
+fn now_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
+fn target(agent: &Agent) -> u64 {
+    let stored = agent.memory().len();
+    let after = agent.config().learn_after;
+    (stored.saturating_sub(after) * HORIZON) as u64
+}
+
+fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Result<()> {
+    let spec = opts.game.env().build(EnvConfig::default()).spec().clone();
+    let mut rng = StdRng::seed_from_u64(
+        opts.seed ^ (opts.method as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    );
+    let mut agent = if opts.checkpoint.exists() {
+        Agent::load(&opts.checkpoint, opts.method, &spec)?
+    } else {
+        let mut agent = Agent::new(opts.method, &spec, opts.config.clone().with_seed(opts.seed));
+        if opts.pretrain_interactions > 0 {
+            match pretrain(agent, &opts, rx, shared, &mut rng)? {
+                Some(a) => agent = a,
+                // Asked to stop: nothing is saved, the next start pretrains again.
+                None => return Ok(()),
+            }
+        }
+        agent.save(&opts.checkpoint)?;
+        agent
+    };
+    // The replay memory: the pretraining interactions, then every stored one of this method.
+    let mut memory = if opts.pretraining_memory.exists() {
+        load_memory(&opts.pretraining_memory)?
+    } else {
+        crate::agents::Memory::new(agent.memory().window())
+    };
+    for (stream, i) in opts.history {
+        memory.push(stream, i);
+    }
+    agent.set_memory(memory);
+    publish(&agent, shared);
+
+    let mut last_save = Instant::now();
+    let mut saved_updates = agent.updates();
+    let save = |agent: &Agent, saved: &mut u64| -> anyhow::Result<()> {
+        agent.save(&opts.checkpoint)?;
+        *saved = agent.updates();
+        shared.status.lock().expect("status lock").checkpoint_ms = Some(now_ms());
+        Ok(())
+    };
+    loop {
+        let behind = agent.updates() < target(&agent) && agent.ready();
+        let msg = if behind {
+            match rx.try_recv() {
+                Ok(m) => Some(m),
+                Err(mpsc::TryRecvError::Empty) => None,
+                Err(mpsc::TryRecvError::Disconnected) => break,
+            }
+        } else {
+            match rx.recv_timeout(Duration::from_secs(1)) {
+                Ok(m) => Some(m),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        };
+        match msg {
+            Some(Msg::Observe(stream, i)) => {
+                agent.observe(stream, i);
+                publish(&agent, shared);
+                continue;
+            }
+            Some(Msg::Shutdown(ack)) => {
+                let _ = ack.send(save(&agent, &mut saved_updates));
+                return Ok(());
+            }
+            None => {}
+        }
+        if behind {
+            let losses = agent.update(&mut rng);
+            let mut s = shared.status.lock().expect("status lock");
+            s.updates = agent.updates();
+            s.last_losses = losses.or(s.last_losses);
+            drop(s);
+            if agent.updates() % HORIZON as u64 == 0 || agent.updates() >= target(&agent) {
+                publish(&agent, shared);
+            }
+        }
+        if agent.updates() != saved_updates && last_save.elapsed() >= opts.save_every {
+            save(&agent, &mut saved_updates)?;
+            last_save = Instant::now();
+        }
+    }
+    save(&agent, &mut saved_updates)
+}
+
+/// Publishes a fresh snapshot and the counters.
+fn publish(agent: &Agent, shared: &Shared) {
+    *shared.planner.write().expect("planner lock") = Some(Arc::new(agent.planner()));
+    let mut s = shared.status.lock().expect("status lock");
+    s.ready = true;
+    s.updates = agent.updates();
+    s.target_updates = target(agent);
+    s.replay = agent.memory().len();
+}
+
+/// Pretrains on the study's simulated partners with the simulation's schedule; `None` when a
+/// shutdown arrived first (it is acknowledged at once).
+fn pretrain(
+    agent: Agent,
+    opts: &LearnerOptions,
+    rx: &Receiver<Msg>,
+    shared: &Shared,
+    rng: &mut StdRng,
+) -> anyhow::Result<Option<Agent>> {
+    let n = opts.pretrain_interactions;
+    tracing::info!(
+        "pretraining {} for {} on {n} interactions",
+        opts.method,
+        opts.game
+    );
+    shared.status.lock().expect("status lock").pretraining = Some((0, n));
+    let mut sim = Simulation::with_agent(opts.game.env(), EnvConfig::default(), agent, opts.seed);
+    let mut stopped = None;
+    let run = sim.run(n, rng, |row| {
+        if row.interaction % 10 == 0 || row.interaction == n {
+            shared.status.lock().expect("status lock").pretraining = Some((row.interaction, n));
+        }
+        // Nobody can play before pretraining ends, so the only message is a shutdown.
+        if let Ok(Msg::Shutdown(ack)) = rx.try_recv() {
+            stopped = Some(ack);
+            anyhow::bail!("stopped");
+        }
+        Ok(())
+    });
+    if let Some(ack) = stopped {
+        tracing::info!(
+            "pretraining of {} stopped after a shutdown request",
+            opts.method
+        );
+        let _ = ack.send(Ok(()));
+        return Ok(None);
+    }
+    run?;
+    let agent = sim
+        .into_agent()
+        .expect("a learning simulation has an agent");
+    save_memory(agent.memory(), &opts.pretraining_memory)
+        .context("saving the pretraining memory")?;
+    Ok(Some(agent))
+}

@@ -1,0 +1,105 @@
+//! The HTTP side: `app(state)` builds the router; handlers live in [`api`] and [`pages`].
+
+pub mod api;
+pub mod error;
+pub mod pages;
+pub mod server;
+pub mod service;
+
+use std::collections::HashMap;
+use std::sync::{Arc, RwLock};
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::http::StatusCode;
+use axum::routing::{get, post};
+use sqlx::SqlitePool;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+
+use crate::agents::Method;
+use crate::study::learner::Learner;
+
+/// The largest request body accepted (the API's bodies are tiny).
+pub const BODY_LIMIT: usize = 16 * 1024;
+
+/// Settings the handlers read.
+#[derive(Clone, Debug)]
+pub struct WebConfig {
+    /// Tag: the longest move allowed, radians.
+    pub max_step: f32,
+    /// Seed mixed into every plan's random draws.
+    pub seed: u64,
+}
+
+/// The two shared robots of one study.
+#[derive(Clone)]
+pub struct StudyAgents {
+    /// The RILI agent.
+    pub rili: Learner,
+    /// The LILI agent.
+    pub lili: Learner,
+}
+
+/// Everything a handler needs; cheap to clone.
+#[derive(Clone)]
+pub struct AppState {
+    /// The database.
+    pub pool: SqlitePool,
+    /// The robots of each study, by study id.
+    pub agents: Arc<RwLock<HashMap<i64, StudyAgents>>>,
+    /// Settings.
+    pub config: Arc<WebConfig>,
+}
+
+impl AppState {
+    /// The learner of `method` in the study `study_id`.
+    pub fn learner(&self, study_id: i64, method: Method) -> Option<Learner> {
+        let agents = self.agents.read().expect("agents lock");
+        let a = agents.get(&study_id)?;
+        match method {
+            Method::Rili => Some(a.rili.clone()),
+            Method::Lili => Some(a.lili.clone()),
+            _ => None,
+        }
+    }
+}
+
+/// The router with every route and the middleware.
+pub fn app(state: AppState) -> Router {
+    Router::new()
+        .route("/", get(pages::index))
+        .route("/s/{study}", get(pages::enter_study))
+        .route("/static/{file}", get(pages::static_file))
+        .route(
+            "/api/studies/{study}/participants",
+            post(api::create_participant),
+        )
+        .route("/api/participants/{participant}", get(api::get_participant))
+        .route(
+            "/api/participants/{participant}/consent",
+            post(api::submit_consent),
+        )
+        .route(
+            "/api/participants/{participant}/continue",
+            post(api::continue_participant),
+        )
+        .route(
+            "/api/participants/{participant}/practice/skip",
+            post(api::skip_practice),
+        )
+        .route(
+            "/api/participants/{participant}/choices",
+            post(api::submit_choice),
+        )
+        .fallback(api::not_found)
+        .layer((
+            TraceLayer::new_for_http(),
+            TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, Duration::from_secs(30)),
+            DefaultBodyLimit::max(BODY_LIMIT),
+            CatchPanicLayer::new(),
+        ))
+        .with_state(state)
+}

@@ -1,0 +1,135 @@
+//! The JSON API used by the pages and the bots (documented in the README).
+
+use axum::Json;
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, StatusCode};
+use serde::{Deserialize, Serialize};
+
+use super::AppState;
+use super::error::{ApiError, ApiJson};
+use super::service::{self, ChoiceRequest, EntryRequest, ResultView, StateView};
+
+/// The answer to entering a study.
+#[derive(Serialize)]
+pub struct Entered {
+    /// The participant's public code.
+    pub participant: String,
+    /// The bearer token for every further call.
+    pub token: String,
+    /// Where they are.
+    pub state: StateView,
+}
+
+/// `POST /api/studies/{study}/participants`
+pub async fn create_participant(
+    State(state): State<AppState>,
+    Path(study): Path<String>,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> Result<(StatusCode, Json<Entered>), ApiError> {
+    // The body is optional: an empty one enters without any external id.
+    let body = body.map_err(|r| match r.status() {
+        StatusCode::PAYLOAD_TOO_LARGE => ApiError::TooLarge,
+        _ => ApiError::BadRequest(r.body_text()),
+    })?;
+    let req: EntryRequest = if body.iter().all(u8::is_ascii_whitespace) {
+        EntryRequest::default()
+    } else {
+        serde_json::from_slice(&body)
+            .map_err(|e| ApiError::Unprocessable(format!("invalid entry body: {e}")))?
+    };
+    let (p, token) = service::enter(&state, &study, req).await?;
+    let view = service::view(&state, &p).await?;
+    Ok((
+        StatusCode::CREATED,
+        Json(Entered {
+            participant: p.code,
+            token,
+            state: view,
+        }),
+    ))
+}
+
+/// `GET /api/participants/{participant}`
+pub async fn get_participant(
+    State(state): State<AppState>,
+    Path(code): Path<String>,
+    headers: HeaderMap,
+) -> Result<Json<StateView>, ApiError> {
+    let p = service::authorize(&state, &code, &headers).await?;
+    crate::db::participant::touch(&state.pool, p.id, crate::db::now_ms()).await?;
+    Ok(Json(service::view(&state, &p).await?))
+}
+
+/// The body of `consent`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConsentRequest {
+    /// True to take part.
+    pub agree: bool,
+}
+
+/// `POST /api/participants/{participant}/consent`
+pub async fn submit_consent(
+    State(state): State<AppState>,
+    Path(code): Path<String>,
+    headers: HeaderMap,
+    ApiJson(body): ApiJson<ConsentRequest>,
+) -> Result<Json<StateView>, ApiError> {
+    let p = service::authorize(&state, &code, &headers).await?;
+    let p = service::consent(&state, &p, body.agree).await?;
+    Ok(Json(service::view(&state, &p).await?))
+}
+
+/// `POST /api/participants/{participant}/continue`
+pub async fn continue_participant(
+    State(state): State<AppState>,
+    Path(code): Path<String>,
+    headers: HeaderMap,
+) -> Result<Json<StateView>, ApiError> {
+    let p = service::authorize(&state, &code, &headers).await?;
+    let p = service::proceed(&state, &p).await?;
+    Ok(Json(service::view(&state, &p).await?))
+}
+
+/// `POST /api/participants/{participant}/practice/skip`
+pub async fn skip_practice(
+    State(state): State<AppState>,
+    Path(code): Path<String>,
+    headers: HeaderMap,
+) -> Result<Json<StateView>, ApiError> {
+    let p = service::authorize(&state, &code, &headers).await?;
+    let p = service::skip_practice(&state, &p).await?;
+    Ok(Json(service::view(&state, &p).await?))
+}
+
+/// The answer to a choice.
+#[derive(Serialize)]
+pub struct Chosen {
+    /// The robot's path and the measures.
+    pub result: ResultView,
+    /// Where the participant is now.
+    pub state: StateView,
+}
+
+/// `POST /api/participants/{participant}/choices`
+pub async fn submit_choice(
+    State(state): State<AppState>,
+    Path(code): Path<String>,
+    headers: HeaderMap,
+    ApiJson(body): ApiJson<ChoiceRequest>,
+) -> Result<Json<Chosen>, ApiError> {
+    let p = service::authorize(&state, &code, &headers).await?;
+    let result = service::submit_choice(&state, &p, body).await?;
+    let p = crate::db::participant::by_code(&state.pool, &code)
+        .await?
+        .expect("participants are never deleted");
+    Ok(Json(Chosen {
+        result,
+        state: service::view(&state, &p).await?,
+    }))
+}
+
+/// Unknown routes get a JSON 404.
+pub async fn not_found() -> ApiError {
+    ApiError::NotFound("no such page or endpoint".to_string())
+}

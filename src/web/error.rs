@@ -1,0 +1,92 @@
+//! Errors at the HTTP boundary: a status per variant and a JSON body `{"error": "..."}`.
+
+use axum::Json;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+
+/// Everything a handler can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// 400: the request cannot be read.
+    #[error("{0}")]
+    BadRequest(String),
+    /// 401: no token, or not this participant's.
+    #[error("a valid token is required: send it as `Authorization: Bearer TOKEN`")]
+    Unauthorized,
+    /// 403: the study does not take new participants.
+    #[error("{0}")]
+    Forbidden(String),
+    /// 404: no such study or participant.
+    #[error("{0}")]
+    NotFound(String),
+    /// 409: the request does not fit the participant's place in the study.
+    #[error("{0}")]
+    Conflict(String),
+    /// 413: the body is too large.
+    #[error("the request body is too large")]
+    TooLarge,
+    /// 422: readable but invalid.
+    #[error("{0}")]
+    Unprocessable(String),
+    /// 503: not possible yet (the robots are still training).
+    #[error("{0}")]
+    Unavailable(String),
+    /// 500: our fault; logged, never described to the client.
+    #[error("internal error")]
+    Internal(#[from] anyhow::Error),
+}
+
+impl From<sqlx::Error> for ApiError {
+    fn from(e: sqlx::Error) -> Self {
+        ApiError::Internal(e.into())
+    }
+}
+
+impl ApiError {
+    /// The HTTP status of this error.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
+            ApiError::NotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::Conflict(_) => StatusCode::CONFLICT,
+            ApiError::TooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if let ApiError::Internal(e) = &self {
+            tracing::error!("internal error: {e:#}");
+        }
+        let body = Json(serde_json::json!({ "error": self.to_string() }));
+        (self.status(), body).into_response()
+    }
+}
+
+/// A JSON body whose rejections are [`ApiError`]s (so malformed JSON gets a JSON message).
+pub struct ApiJson<T>(pub T);
+
+impl<S, T> axum::extract::FromRequest<S> for ApiJson<T>
+where
+    T: serde::de::DeserializeOwned,
+    S: Send + Sync,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: axum::extract::Request, state: &S) -> Result<Self, Self::Rejection> {
+        match Json::<T>::from_request(req, state).await {
+            Ok(Json(v)) => Ok(ApiJson(v)),
+            Err(r) if r.status() == StatusCode::PAYLOAD_TOO_LARGE => Err(ApiError::TooLarge),
+            Err(r) if r.status() == StatusCode::UNPROCESSABLE_ENTITY => {
+                Err(ApiError::Unprocessable(r.body_text()))
+            }
+            Err(r) => Err(ApiError::BadRequest(r.body_text())),
+        }
+    }
+}

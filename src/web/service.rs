@@ -1,0 +1,692 @@
+//! The participant flow over the database and the learners: what each API call does.
+
+use std::f32::consts::FRAC_PI_2;
+
+use axum::http::HeaderMap;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use subtle::ConstantTimeEq;
+
+use super::AppState;
+use super::error::ApiError;
+use crate::agents::{Mode, Plan};
+use crate::db::interaction::{self, InteractionRow};
+use crate::db::now_ms;
+use crate::db::participant::{self, NewParticipant, ParticipantRow};
+use crate::db::plan::{self, PlanRow};
+use crate::db::study::{self, StudyRow};
+use crate::envs::circle;
+use crate::study::{Arm, Choice, ChoiceError, Game, Phase, RobotLabel, robot_label};
+
+/// The default limit of a tag move: a quarter turn.
+pub const DEFAULT_MAX_STEP: f32 = FRAC_PI_2;
+
+/// What a participant's page needs to show where they are.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StateView {
+    /// The participant's public code.
+    pub participant: String,
+    /// The study's slug.
+    pub study: String,
+    /// `tag` or `blocks`.
+    pub game: Game,
+    /// The phase.
+    pub phase: Phase,
+    /// The consent text.
+    pub consent_text: String,
+    /// The block being played (0 = practice).
+    pub block: Option<u8>,
+    /// The interaction to play now, 1-based.
+    pub interaction: Option<i64>,
+    /// Interactions in this block.
+    pub of: Option<i64>,
+    /// The robot's neutral name and colour.
+    pub robot: Option<RobotLabel>,
+    /// Tag: the last hiding place in this block.
+    pub previous_theta: Option<f64>,
+    /// Tag: the longest move allowed.
+    pub max_step: f32,
+    /// sha256 of the robot's stored plan for this interaction.
+    pub plan_digest: Option<String>,
+    /// Why the participant must wait, if they must.
+    pub waiting: Option<Waiting>,
+    /// The completion code, once finished or declined.
+    pub completion_code: Option<String>,
+    /// Where to go with it, once finished.
+    pub completion_url: Option<String>,
+}
+
+/// Why a participant must wait.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Waiting {
+    /// In words.
+    pub reason: String,
+    /// How far along, 0 to 1, if known.
+    pub progress: Option<f64>,
+}
+
+/// The body of `POST /api/studies/{study}/participants`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EntryRequest {
+    /// Prolific's PROLIFIC_PID.
+    pub prolific_pid: Option<String>,
+    /// Prolific's STUDY_ID.
+    pub study_id: Option<String>,
+    /// Prolific's SESSION_ID.
+    pub session_id: Option<String>,
+    /// A label (brings the same participant back).
+    pub label: Option<String>,
+    /// A simulated participant.
+    #[serde(default)]
+    pub bot: bool,
+}
+
+/// The body of `POST /api/participants/{participant}/choices`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChoiceRequest {
+    /// 0 (practice), 1 or 2.
+    pub block: u8,
+    /// 1-based interaction within the block.
+    pub interaction: i64,
+    /// Tag: where the participant hides, radians.
+    pub theta: Option<f64>,
+    /// Blocks: the block picked, 0–4.
+    pub block_index: Option<i64>,
+    /// Milliseconds from showing the interaction to the choice, as the browser measured.
+    pub client_ms: Option<i64>,
+}
+
+/// What a choice got: the robot's path and the measures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ResultView {
+    /// The block.
+    pub block: i64,
+    /// The interaction.
+    pub interaction: i64,
+    /// The robot's 11 positions, home first.
+    pub path: Vec<[f32; 2]>,
+    /// Tag: the hiding place as stored.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta: Option<f64>,
+    /// Tag: where that is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub person: Option<[f32; 2]>,
+    /// Tag: final distance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
+    /// Tag: caught.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub caught: Option<bool>,
+    /// Tag: hid on the upper half.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub upper_half: Option<bool>,
+    /// Blocks: the block picked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub block_index: Option<i64>,
+    /// Blocks: the robot's block.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot_block: Option<i64>,
+    /// Blocks: the participant's block.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub human_block: Option<i64>,
+    /// Blocks: matched.
+    #[serde(rename = "match", skip_serializing_if = "Option::is_none")]
+    pub matched: Option<bool>,
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// sha256 of `s`, hex.
+pub fn sha256_hex(s: &str) -> String {
+    hex(&Sha256::digest(s.as_bytes()))
+}
+
+fn random_string(n: usize, alphabet: &[u8]) -> String {
+    let mut rng = rand::rng();
+    (0..n)
+        .map(|_| alphabet[rng.random_range(0..alphabet.len())] as char)
+        .collect()
+}
+
+fn new_token() -> String {
+    random_string(
+        40,
+        b"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789",
+    )
+}
+
+fn new_code() -> String {
+    format!(
+        "p{}",
+        random_string(12, b"abcdefghijkmnpqrstuvwxyz23456789")
+    )
+}
+
+fn completion_code() -> String {
+    random_string(8, b"ABCDEFGHJKLMNPQRSTUVWXYZ23456789")
+}
+
+fn study_not_found(slug: &str) -> ApiError {
+    ApiError::NotFound(format!("no study named {slug:?}"))
+}
+
+fn check_field(name: &str, v: &Option<String>) -> Result<(), ApiError> {
+    match v {
+        Some(s) if s.is_empty() || s.len() > 200 => Err(ApiError::Unprocessable(format!(
+            "{name} must be 1 to 200 characters"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Enters a study: a new participant, or the same one again for the same external id.
+pub async fn enter(
+    state: &AppState,
+    slug: &str,
+    req: EntryRequest,
+) -> Result<(ParticipantRow, String), ApiError> {
+    for (name, v) in [
+        ("prolific_pid", &req.prolific_pid),
+        ("study_id", &req.study_id),
+        ("session_id", &req.session_id),
+        ("label", &req.label),
+    ] {
+        check_field(name, v)?;
+    }
+    let study = study::by_slug(&state.pool, slug)
+        .await?
+        .ok_or_else(|| study_not_found(slug))?;
+    let key = match (&req.prolific_pid, &req.label) {
+        (Some(pid), _) => Some(format!("prolific:{pid}")),
+        (None, Some(label)) => Some(format!("label:{label}")),
+        (None, None) => None,
+    };
+    let token = new_token();
+    let hash = sha256_hex(&token);
+    if let Some(key) = &key
+        && let Some(p) = participant::by_external_key(&state.pool, study.id, key).await?
+    {
+        participant::set_token(&state.pool, p.id, &hash).await?;
+        return Ok((p, token));
+    }
+    if !study.open {
+        return Err(ApiError::Forbidden(format!("the study {slug:?} is closed")));
+    }
+    let new = NewParticipant {
+        study_id: study.id,
+        code: new_code(),
+        token_hash: hash.clone(),
+        external_key: key.clone(),
+        prolific_pid: req.prolific_pid,
+        prolific_study_id: req.study_id,
+        prolific_session_id: req.session_id,
+        label: req.label,
+        is_bot: req.bot,
+    };
+    match participant::insert(&state.pool, &new, now_ms()).await {
+        Ok(_) => {}
+        // Two first visits with the same id at once: the other one won; join it.
+        Err(sqlx::Error::Database(e)) if e.is_unique_violation() && key.is_some() => {
+            let p = participant::by_external_key(
+                &state.pool,
+                study.id,
+                key.as_deref().unwrap_or_default(),
+            )
+            .await?
+            .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("participant vanished")))?;
+            participant::set_token(&state.pool, p.id, &hash).await?;
+            return Ok((p, token));
+        }
+        Err(e) => return Err(e.into()),
+    }
+    let p = participant::by_code(&state.pool, &new.code)
+        .await?
+        .expect("just inserted");
+    Ok((p, token))
+}
+
+/// The participant with this code, if the request carries their token.
+pub async fn authorize(
+    state: &AppState,
+    code: &str,
+    headers: &HeaderMap,
+) -> Result<ParticipantRow, ApiError> {
+    let p = participant::by_code(&state.pool, code)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no participant {code:?}")))?;
+    let token = headers
+        .get(axum::http::header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .ok_or(ApiError::Unauthorized)?;
+    let given = sha256_hex(token.trim());
+    if bool::from(given.as_bytes().ct_eq(p.token_hash.as_bytes())) {
+        Ok(p)
+    } else {
+        Err(ApiError::Unauthorized)
+    }
+}
+
+fn phase_of(p: &ParticipantRow) -> Result<Phase, ApiError> {
+    p.phase
+        .parse()
+        .map_err(|e: String| ApiError::Internal(anyhow::anyhow!(e)))
+}
+
+fn game_of(s: &StudyRow) -> Result<Game, ApiError> {
+    s.game
+        .parse()
+        .map_err(|e: String| ApiError::Internal(anyhow::anyhow!(e)))
+}
+
+fn block_size(s: &StudyRow, block: u8) -> i64 {
+    if block == 0 {
+        s.practice_interactions
+    } else {
+        s.interactions_per_method
+    }
+}
+
+/// The participant's state, making (and storing) the robot's plan of the current interaction.
+pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, ApiError> {
+    let study = study::by_id(&state.pool, p.study_id).await?;
+    let game = game_of(&study)?;
+    let phase = phase_of(p)?;
+    let mut v = StateView {
+        participant: p.code.clone(),
+        study: study.slug.clone(),
+        game,
+        phase,
+        consent_text: study.consent_text.clone(),
+        block: None,
+        interaction: None,
+        of: None,
+        robot: None,
+        previous_theta: None,
+        max_step: state.config.max_step,
+        plan_digest: None,
+        waiting: None,
+        completion_code: p.completion_code.clone(),
+        completion_url: None,
+    };
+    if phase == Phase::Done
+        && let (Some(url), Some(code)) = (&study.completion_url, &p.completion_code)
+    {
+        v.completion_url = Some(format!("{url}{code}"));
+    }
+    let Some(block) = phase.block() else {
+        return Ok(v);
+    };
+    let done = interaction::count_in_block(&state.pool, p.id, block as i64).await?;
+    let idx = done + 1;
+    v.block = Some(block);
+    v.interaction = Some(idx);
+    v.of = Some(block_size(&study, block));
+    v.robot = Some(robot_label(block));
+    if game == Game::Tag {
+        v.previous_theta = interaction::last_choice(&state.pool, p.id, block as i64).await?;
+    }
+    match ensure_plan(state, &study, p, block, idx).await? {
+        Ok(plan) => v.plan_digest = Some(plan.digest),
+        Err(waiting) => v.waiting = Some(waiting),
+    }
+    Ok(v)
+}
+
+/// The stored plan of an interaction, made now if there is none; `Err(Waiting)` while the
+/// robot cannot plan yet.
+async fn ensure_plan(
+    state: &AppState,
+    study: &StudyRow,
+    p: &ParticipantRow,
+    block: u8,
+    idx: i64,
+) -> Result<Result<PlanRow, Waiting>, ApiError> {
+    if let Some(plan) = plan::get(&state.pool, p.id, block as i64, idx).await? {
+        return Ok(Ok(plan));
+    }
+    let game = game_of(study)?;
+    let (method, made, updates) = if block == 0 {
+        ("scripted".to_string(), game.scripted_plan(), 0)
+    } else {
+        let arm = p.arm.as_deref().and_then(Arm::parse).ok_or_else(|| {
+            ApiError::Internal(anyhow::anyhow!("a participant in a block without an order"))
+        })?;
+        let method = arm.method(block);
+        let learner = state.learner(study.id, method).ok_or_else(|| {
+            ApiError::Internal(anyhow::anyhow!("no learner for study {}", study.slug))
+        })?;
+        let Some(planner) = learner.planner() else {
+            let status = learner.status();
+            let progress = status
+                .pretraining
+                .map(|(done, total)| done as f64 / total.max(1) as f64);
+            return Ok(Err(Waiting {
+                reason: "the robots are still training".to_string(),
+                progress,
+            }));
+        };
+        let rows = interaction::recent_with_plans(
+            &state.pool,
+            p.id,
+            block as i64,
+            planner.history_len() as i64,
+        )
+        .await?;
+        let history: Vec<_> = rows
+            .iter()
+            .map(|(states, actions, rewards)| {
+                let parse =
+                    |s: &str| serde_json::from_str::<Vec<f32>>(s).map_err(anyhow::Error::from);
+                Ok(Game::interaction(
+                    &parse(states)?,
+                    &parse(actions)?,
+                    &parse(rewards)?,
+                ))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let seed = state.config.seed ^ ((p.id as u64) << 20) ^ ((block as u64) << 16) ^ idx as u64;
+        let updates = planner.updates();
+        // A forward pass of small networks: cheap, but kept off the async workers anyway.
+        let plan: Plan = tokio::task::spawn_blocking(move || {
+            let mut rng = StdRng::seed_from_u64(seed);
+            planner.plan(
+                &history,
+                |s, a| game.transition(s, a),
+                Mode::Explore,
+                &mut rng,
+            )
+        })
+        .await
+        .map_err(|e| ApiError::Internal(e.into()))?;
+        (method.name().to_string(), plan, updates)
+    };
+    let states = serde_json::to_string(&made.states).map_err(anyhow::Error::from)?;
+    let row = PlanRow {
+        participant_id: p.id,
+        block: block as i64,
+        idx,
+        method,
+        digest: sha256_hex(&states),
+        states,
+        actions: serde_json::to_string(&made.actions).map_err(anyhow::Error::from)?,
+        latent: serde_json::to_string(&made.latent).map_err(anyhow::Error::from)?,
+        updates: updates as i64,
+        created_ms: now_ms(),
+    };
+    let mut conn = state.pool.acquire().await?;
+    Ok(Ok(plan::insert_or_get(&mut conn, &row).await?))
+}
+
+/// Moves a participant to `next`, assigning the order of the robots on entering block 1 and a
+/// completion code on finishing, in one transaction.
+async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<(), ApiError> {
+    let mut tx = state.pool.begin().await?;
+    advance_in(&mut tx, p, next).await?;
+    tx.commit().await?;
+    Ok(())
+}
+
+/// [`advance`] inside a transaction the caller commits.
+async fn advance_in(
+    tx: &mut sqlx::SqliteConnection,
+    p: &ParticipantRow,
+    next: Phase,
+) -> Result<(), ApiError> {
+    if next == Phase::Block1 && p.arm.is_none() {
+        let (finished, unfinished) = participant::arm_counts(&mut *tx, p.study_id).await?;
+        participant::set_arm(&mut *tx, p.id, Arm::next(finished, unfinished).name()).await?;
+    }
+    let code = next.is_final().then(completion_code);
+    participant::set_phase(&mut *tx, p.id, next.name(), code.as_deref(), now_ms()).await?;
+    Ok(())
+}
+
+async fn reload(state: &AppState, p: &ParticipantRow) -> Result<ParticipantRow, ApiError> {
+    Ok(participant::by_code(&state.pool, &p.code)
+        .await?
+        .expect("participants are never deleted"))
+}
+
+/// `consent`: agree leads to the instructions, declining ends the session with a code.
+pub async fn consent(
+    state: &AppState,
+    p: &ParticipantRow,
+    agree: bool,
+) -> Result<ParticipantRow, ApiError> {
+    let phase = phase_of(p)?;
+    if phase != Phase::Consent {
+        return Err(ApiError::Conflict(format!(
+            "consent was already given or declined (phase {phase})"
+        )));
+    }
+    advance(
+        state,
+        p,
+        if agree {
+            Phase::Instructions
+        } else {
+            Phase::Declined
+        },
+    )
+    .await?;
+    reload(state, p).await
+}
+
+/// `continue`: leaves the instructions or the break.
+pub async fn proceed(state: &AppState, p: &ParticipantRow) -> Result<ParticipantRow, ApiError> {
+    let study = study::by_id(&state.pool, p.study_id).await?;
+    let phase = phase_of(p)?;
+    let next = phase
+        .after_continue(study.practice_interactions as u32)
+        .ok_or_else(|| {
+            ApiError::Conflict(format!(
+                "there is nothing to continue from in phase {phase}"
+            ))
+        })?;
+    advance(state, p, next).await?;
+    reload(state, p).await
+}
+
+/// `practice/skip`: straight from the instructions or the practice to block 1.
+pub async fn skip_practice(
+    state: &AppState,
+    p: &ParticipantRow,
+) -> Result<ParticipantRow, ApiError> {
+    let phase = phase_of(p)?;
+    if !matches!(phase, Phase::Instructions | Phase::Practice) {
+        return Err(ApiError::Conflict(format!(
+            "practice cannot be skipped in phase {phase}"
+        )));
+    }
+    advance(state, p, Phase::Block1).await?;
+    reload(state, p).await
+}
+
+fn parse_choice(game: Game, req: &ChoiceRequest) -> Result<Choice, ApiError> {
+    let bad = |e: ChoiceError| ApiError::Unprocessable(e.to_string());
+    match (game, req.theta, req.block_index) {
+        (Game::Tag, Some(t), None) => Ok(Choice::Theta(t as f32)),
+        (Game::Blocks, None, Some(b)) => {
+            if (0..5).contains(&b) {
+                Ok(Choice::Block(b as usize))
+            } else {
+                Err(bad(ChoiceError::NoSuchBlock(b)))
+            }
+        }
+        (Game::Tag, _, _) => Err(bad(ChoiceError::WrongGame(
+            game,
+            "theta (and no block_index)",
+        ))),
+        (Game::Blocks, _, _) => Err(bad(ChoiceError::WrongGame(
+            game,
+            "block_index (and no theta)",
+        ))),
+    }
+}
+
+fn same_choice(stored: f64, new: Choice) -> bool {
+    match new {
+        Choice::Theta(t) => (circle::wrap(t) as f64 - stored).abs() < 1e-5,
+        Choice::Block(b) => stored == b as f64,
+    }
+}
+
+/// The result of a stored interaction, as the page shows it.
+pub fn result_view(game: Game, row: &InteractionRow, plan: &PlanRow) -> ResultView {
+    let path = plan
+        .states()
+        .chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .collect();
+    let tag = game == Game::Tag;
+    ResultView {
+        block: row.block,
+        interaction: row.idx,
+        path,
+        theta: tag.then_some(row.choice),
+        person: tag.then(|| circle::point(row.choice as f32)),
+        distance: row.distance,
+        caught: row.caught,
+        upper_half: row.upper_half,
+        block_index: (!tag).then_some(row.choice as i64),
+        robot_block: row.robot_block,
+        human_block: row.human_block,
+        matched: row.matched,
+    }
+}
+
+/// `choices`: checks the choice, scores the stored plan, stores the interaction once, moves
+/// the participant on, and hands the interaction to the robot's learner.
+pub async fn submit_choice(
+    state: &AppState,
+    p: &ParticipantRow,
+    req: ChoiceRequest,
+) -> Result<ResultView, ApiError> {
+    let study = study::by_id(&state.pool, p.study_id).await?;
+    let game = game_of(&study)?;
+    let choice = parse_choice(game, &req)?;
+    if let Choice::Theta(t) = choice
+        && !t.is_finite()
+    {
+        return Err(ApiError::Unprocessable(ChoiceError::NotFinite.to_string()));
+    }
+    let block = req.block as i64;
+    // A resubmission: the same choice gets the same answer, another one a conflict.
+    if let Some(row) = interaction::get(&state.pool, p.id, block, req.interaction).await? {
+        return resubmitted(state, game, &row, choice).await;
+    }
+    let phase = phase_of(p)?;
+    let current = phase.block();
+    let done = match current {
+        Some(b) => interaction::count_in_block(&state.pool, p.id, b as i64).await?,
+        None => 0,
+    };
+    if current != Some(req.block) || req.interaction != done + 1 {
+        let now = match current {
+            Some(b) => format!("interaction {} of block {b}", done + 1),
+            None => format!("no interaction (phase {phase})"),
+        };
+        return Err(ApiError::Conflict(format!(
+            "it is {now} now, not interaction {} of block {}",
+            req.interaction, req.block
+        )));
+    }
+    let plan = match ensure_plan(state, &study, p, req.block, req.interaction).await? {
+        Ok(plan) => plan,
+        Err(w) => {
+            return Err(ApiError::Unavailable(format!(
+                "{}; try again shortly",
+                w.reason
+            )));
+        }
+    };
+    let previous = match game {
+        Game::Tag => interaction::last_choice(&state.pool, p.id, block)
+            .await?
+            .map(|t| t as f32),
+        Game::Blocks => None,
+    };
+    let choice = game
+        .validate(choice, previous, state.config.max_step)
+        .map_err(|e| ApiError::Unprocessable(e.to_string()))?;
+    let states = plan.states();
+    let scored = game.score(&states, choice);
+    let row = InteractionRow {
+        id: 0,
+        participant_id: p.id,
+        study_id: study.id,
+        block,
+        idx: req.interaction,
+        method: plan.method.clone(),
+        practice: block == 0,
+        is_bot: p.is_bot,
+        choice: choice.value(),
+        rewards: serde_json::to_string(&scored.rewards).map_err(anyhow::Error::from)?,
+        reward: scored.reward as f64,
+        distance: scored.distance.map(f64::from),
+        caught: scored.caught,
+        upper_half: scored.upper_half,
+        robot_block: scored.robot_block.map(|b| b as i64),
+        human_block: scored.human_block.map(|b| b as i64),
+        matched: scored.matched,
+        updates_at_plan: plan.updates,
+        received_ms: now_ms(),
+        client_ms: req.client_ms,
+    };
+    let mut tx = state.pool.begin().await?;
+    if !interaction::insert(&mut *tx, &row).await? {
+        // A concurrent duplicate won the race: answer as for a resubmission.
+        drop(tx);
+        let stored = interaction::get(&state.pool, p.id, block, req.interaction)
+            .await?
+            .expect("the conflicting row exists");
+        return resubmitted(state, game, &stored, choice).await;
+    }
+    // The last interaction of a block and the move to the next phase commit together.
+    if req.interaction >= block_size(&study, req.block)
+        && let Some(next) = phase.after_block()
+    {
+        advance_in(&mut tx, p, next).await?;
+    }
+    tx.commit().await?;
+    if block > 0 {
+        let arm = p.arm.as_deref().and_then(Arm::parse).ok_or_else(|| {
+            ApiError::Internal(anyhow::anyhow!("a participant in a block without an order"))
+        })?;
+        if let Some(learner) = state.learner(study.id, arm.method(req.block)) {
+            learner.observe(
+                p.id as u64,
+                Game::interaction(&states, &plan.actions(), &scored.rewards),
+            );
+        }
+    }
+    let stored = interaction::get(&state.pool, p.id, block, req.interaction)
+        .await?
+        .expect("just stored");
+    Ok(result_view(game, &stored, &plan))
+}
+
+async fn resubmitted(
+    state: &AppState,
+    game: Game,
+    row: &InteractionRow,
+    choice: Choice,
+) -> Result<ResultView, ApiError> {
+    if !same_choice(row.choice, choice) {
+        return Err(ApiError::Conflict(format!(
+            "interaction {} of block {} is already stored with another choice",
+            row.idx, row.block
+        )));
+    }
+    let plan = plan::get(&state.pool, row.participant_id, row.block, row.idx)
+        .await?
+        .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("an interaction without its plan")))?;
+    Ok(result_view(game, row, &plan))
+}
