@@ -39,6 +39,16 @@ pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
     Ok(pool)
 }
 
+/// A write transaction that takes SQLite's write lock at once (`begin immediate`).
+///
+/// A deferred transaction that reads before it writes fails with "database is locked" when
+/// another connection writes in between, whatever the busy timeout; an immediate one waits.
+pub async fn begin_write(
+    pool: &SqlitePool,
+) -> sqlx::Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
+    pool.begin_with("begin immediate").await
+}
+
 /// Milliseconds since the Unix epoch.
 pub fn now_ms() -> i64 {
     std::time::SystemTime::now()

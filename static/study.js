@@ -14,7 +14,7 @@
 
   const study = app.dataset.study;
   const gameName = app.dataset.game;
-  const storageKey = "rili:" + study;
+  const storageKey = "study:" + study;
   const POLL_MS = 2000;
 
   let session = null; // {participant, token, identity}

@@ -75,10 +75,13 @@ pub async fn enter_study(
         )
             .into_response());
     };
-    // `</` would end the script element early; JSON allows escaping the slash.
+    // Inside a script element `</script>` or `<!--` would confuse the HTML parser: JSON
+    // strings may escape every `<`, `>` and `&` as \u escapes instead.
     let query_json = serde_json::to_string(&query)
         .map_err(anyhow::Error::from)?
-        .replace("</", "<\\/");
+        .replace('<', "\\u003c")
+        .replace('>', "\\u003e")
+        .replace('&', "\\u0026");
     let title = match study.game.as_str() {
         "tag" => "Tag with a robot",
         _ => "Build a tower with a robot",

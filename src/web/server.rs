@@ -150,6 +150,18 @@ pub async fn start_learners(
 pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
     let pool = open(&opts).await?;
     let agents = start_learners(&pool, &opts).await?;
+    // Robots without pretraining load in moments: serve once they can plan, so the first
+    // participants do not meet a "still training" message. Pretraining goes on meanwhile.
+    for a in agents.values() {
+        for l in [&a.rili, &a.lili] {
+            while !l.status().ready
+                && l.status().pretraining.is_none()
+                && l.status().error.is_none()
+            {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        }
+    }
     let state = AppState {
         pool,
         agents: Arc::new(RwLock::new(agents)),

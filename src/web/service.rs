@@ -427,7 +427,7 @@ async fn ensure_plan(
 /// Moves a participant to `next`, assigning the order of the robots on entering block 1 and a
 /// completion code on finishing, in one transaction.
 async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<(), ApiError> {
-    let mut tx = state.pool.begin().await?;
+    let mut tx = crate::db::begin_write(&state.pool).await?;
     advance_in(&mut tx, p, next).await?;
     tx.commit().await?;
     Ok(())
@@ -640,7 +640,7 @@ pub async fn submit_choice(
         received_ms: now_ms(),
         client_ms: req.client_ms,
     };
-    let mut tx = state.pool.begin().await?;
+    let mut tx = crate::db::begin_write(&state.pool).await?;
     if !interaction::insert(&mut *tx, &row).await? {
         // A concurrent duplicate won the race: answer as for a resubmission.
         drop(tx);

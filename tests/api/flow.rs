@@ -229,3 +229,34 @@ async fn the_agents_update_counts_grow_after_interactions_arrive() {
     assert_eq!(rili.status().replay, 6);
     assert!(rili.status().last_losses.unwrap().representation.is_some());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_entry_page_embeds_the_entry_ids_safely() {
+    let app = TestApp::spawn().await;
+    let res = app
+        .client
+        .get(app.url("/s/tag?label=%3C/script%3E%3C!--x&PROLIFIC_PID=P9"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    let html = res.text().await.unwrap();
+    assert!(
+        html.contains(r#""label":"\u003c/script\u003e\u003c!--x""#),
+        "{html}"
+    );
+    assert!(html.contains(r#""PROLIFIC_PID":"P9""#));
+    assert!(
+        !html.to_lowercase().contains("rili"),
+        "the page names no method"
+    );
+    let res = app.client.get(app.url("/s/pong")).send().await.unwrap();
+    assert_eq!(res.status(), 404);
+    let res = app
+        .client
+        .get(app.url("/static/study.js"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.headers()["content-type"], "text/javascript");
+}
