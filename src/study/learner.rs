@@ -59,7 +59,8 @@ pub struct LearnerStatus {
     pub replay: usize,
     /// Pretraining interactions done, of how many (when pretraining runs or ran).
     pub pretraining: Option<(u64, u64)>,
-    /// The pretraining size this agent was made with.
+    /// The pretraining size this agent was made with (read back from the agent's files after
+    /// a restart, whatever the flags say now).
     pub pretrain_interactions: u64,
     /// The losses of the last update.
     pub last_losses: Option<Losses>,
@@ -175,7 +176,18 @@ fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Res
     let mut rng = StdRng::seed_from_u64(
         opts.seed ^ (opts.method as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
     );
+    // Beside the checkpoint: how many pretraining interactions made this agent.
+    let pretrained = opts.checkpoint.with_extension("pretrained");
     let mut agent = if opts.checkpoint.exists() {
+        let n = std::fs::read_to_string(&pretrained)
+            .ok()
+            .and_then(|s| s.trim().parse().ok())
+            .unwrap_or(0);
+        shared
+            .status
+            .lock()
+            .expect("status lock")
+            .pretrain_interactions = n;
         Agent::load(&opts.checkpoint, opts.method, &spec)?
     } else {
         let mut agent = Agent::new(opts.method, &spec, opts.config.clone().with_seed(opts.seed));
@@ -186,6 +198,8 @@ fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Res
                 None => return Ok(()),
             }
         }
+        std::fs::write(&pretrained, format!("{}\n", opts.pretrain_interactions))
+            .with_context(|| format!("writing {}", pretrained.display()))?;
         agent.save(&opts.checkpoint)?;
         agent
     };

@@ -34,9 +34,29 @@ async fn a_restart_keeps_every_interaction_and_resumes_the_agents() {
     }
     let updates = learner.status().updates;
     assert_eq!(updates, 40);
+    // Let the blocks robots finish pretraining (a shutdown would stop it and save nothing).
+    let blocks = app
+        .count("select id from study where slug = 'blocks'")
+        .await;
+    let b = app
+        .server
+        .as_ref()
+        .unwrap()
+        .state
+        .learner(blocks, Method::Rili)
+        .unwrap();
+    for _ in 0..600 {
+        if b.status().ready {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    assert!(b.status().ready);
     app.stop().await;
 
-    let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
+    let mut again = options(dir.path().to_path_buf());
+    again.pretrain_interactions = 99;
+    let app = TestApp::spawn_on(again).await;
     assert_eq!(
         app.count("select count(*) from interaction where practice = 0")
             .await,
@@ -61,6 +81,18 @@ async fn a_restart_keeps_every_interaction_and_resumes_the_agents() {
         status.replay, 6,
         "the replay memory rebuilt from the database"
     );
+    // The blocks robots keep the pretraining size they were made with, whatever the flags say.
+    let blocks = app
+        .count("select id from study where slug = 'blocks'")
+        .await;
+    let b = app
+        .server
+        .as_ref()
+        .unwrap()
+        .state
+        .learner(blocks, Method::Rili)
+        .unwrap();
+    assert_eq!(b.status().pretrain_interactions, 60);
     // The participant carries on where they were.
     let (q, state) = app.enter("tag", json!({"label": "restart"})).await;
     assert_eq!(q.code, p.code);
