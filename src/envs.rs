@@ -229,6 +229,16 @@ impl Ego {
         self.t == HORIZON
     }
 
+    /// Applies one clipped action and scores the new state with `reward(state, last)`.
+    pub fn step(&mut self, action: &[f32], reward: impl FnOnce(&[f32], bool) -> f32) -> Step {
+        let last = self.apply(action);
+        Step {
+            reward: reward(&self.state, last),
+            state: self.state.clone(),
+            last,
+        }
+    }
+
     /// Checks that the interaction is over, as every boundary requires.
     pub fn assert_finished(&self) {
         assert_eq!(

@@ -23,6 +23,13 @@ pub fn block(k: usize) -> [f32; 2] {
     [-1.0 + 0.5 * k as f32, 1.0]
 }
 
+/// The step reward for an arm at `p` when the person chose block `h`: −scale per unit of
+/// distance, and +scale on the last step for the block that is easiest for the arm.
+pub fn reward(p: &[f32], h: usize, last: bool, scale: f32) -> f32 {
+    let end = if last && h == BONUS_BLOCK { scale } else { 0.0 };
+    end - scale * distance(p, &block(h))
+}
+
 /// The robot's pick: the block nearest its final position (ties go to the lower index).
 pub fn pick(final_pos: &[f32]) -> usize {
     let mut best = 0;
@@ -209,18 +216,8 @@ impl Environment for Blocks {
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
-        let last = self.ego.apply(action);
-        let scale = self.config.reward_scale;
-        let mut reward = -scale * distance(&self.ego.state, &block(self.human_block));
-        if last && self.human_block == BONUS_BLOCK {
-            // +100 at the default scale.
-            reward += scale;
-        }
-        Step {
-            state: self.ego.state.clone(),
-            reward,
-            last,
-        }
+        let (h, scale) = (self.human_block, self.config.reward_scale);
+        self.ego.step(action, |s, last| reward(s, h, last, scale))
     }
 
     fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {

@@ -118,12 +118,9 @@ impl Environment for CircleOod {
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
-        let last = self.ego.apply(action);
-        Step {
-            state: self.ego.state.clone(),
-            reward: circle::reward(&self.ego.state, self.theta, self.config.reward_scale),
-            last,
-        }
+        let (theta, scale) = (self.theta, self.config.reward_scale);
+        self.ego
+            .step(action, |s, _| circle::reward(s, theta, scale))
     }
 
     fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {

@@ -118,18 +118,13 @@ impl Environment for Robot {
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
-        let last = self.ego.apply(action);
-        let scale = self.config.reward_scale;
-        let mut reward = -scale * distance(&self.ego.state, &GOALS[self.goal]);
-        if last && self.goal == self.dynamics.bonus_goal() {
-            // +100 at the default scale.
-            reward += scale;
-        }
-        Step {
-            state: self.ego.state.clone(),
-            reward,
-            last,
-        }
+        let (goal, scale) = (self.goal, self.config.reward_scale);
+        let bonus = goal == self.dynamics.bonus_goal();
+        self.ego.step(action, |s, last| {
+            // +100 at the default scale on the last step for the easy goal.
+            let end = if last && bonus { scale } else { 0.0 };
+            end - scale * distance(s, &GOALS[goal])
+        })
     }
 
     fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {

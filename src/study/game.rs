@@ -7,7 +7,7 @@ use std::str::FromStr;
 use serde::Serialize;
 
 use crate::agents::{Interaction, Plan};
-use crate::envs::{DEFAULT_REWARD_SCALE, HORIZON, blocks, circle, clip, distance, tag};
+use crate::envs::{DEFAULT_REWARD_SCALE, HORIZON, blocks, circle, clip, tag};
 
 /// The game of a study.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -190,14 +190,11 @@ impl Game {
                 }
             }
             (Game::Blocks, Choice::Block(h)) => {
-                let target = blocks::block(h);
-                let mut rewards: Vec<f32> = after
+                let rewards: Vec<f32> = after
                     .iter()
-                    .map(|s| -scale * distance(s, &target))
+                    .enumerate()
+                    .map(|(t, s)| blocks::reward(s, h, t + 1 == HORIZON, scale))
                     .collect();
-                if h == blocks::BONUS_BLOCK {
-                    rewards[HORIZON - 1] += scale;
-                }
                 let pick = blocks::pick(last);
                 Scored {
                     reward: rewards.iter().sum(),
@@ -253,6 +250,7 @@ impl FromStr for Game {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envs::distance;
     use std::f32::consts::PI;
 
     #[test]
