@@ -1,5 +1,6 @@
 //! The HTTP side: `app(state)` builds the router; handlers live in [`api`] and [`pages`].
 
+pub mod admin;
 pub mod api;
 pub mod error;
 pub mod pages;
@@ -52,6 +53,8 @@ pub struct AppState {
     pub agents: Arc<RwLock<HashMap<i64, StudyAgents>>>,
     /// Settings.
     pub config: Arc<WebConfig>,
+    /// sha256 of the admin token, hex.
+    pub admin_token_hash: Arc<String>,
 }
 
 impl AppState {
@@ -94,6 +97,7 @@ pub fn app(state: AppState) -> Router {
             "/api/participants/{participant}/choices",
             post(api::submit_choice),
         )
+        .route("/api/admin/studies", get(admin::list_studies))
         .fallback(api::not_found)
         .layer((
             TraceLayer::new_for_http(),

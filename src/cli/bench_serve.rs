@@ -159,6 +159,7 @@ pub async fn run(participants: u64, interactions: i64) -> anyhow::Result<ServeRe
         seed: 0,
         save_every: Duration::from_secs(60),
         agent_config: AgentConfig::new(),
+        admin_token: Some("bench-admin-token-0000".to_string()),
     };
     let running = server::start(opts).await?;
     let base = format!("http://{}", running.addr);

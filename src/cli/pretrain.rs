@@ -39,6 +39,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         pretrain_interactions: opts.pretrain_interactions,
         seed: opts.seed,
         save_every_s: 60,
+        admin_token: None,
     };
     let server_opts: ServerOptions = serve.server_options();
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -36,6 +36,10 @@ pub struct Opts {
     /// Seconds between checkpoints while the agents learn.
     #[arg(long, default_value_t = 60)]
     pub save_every_s: u64,
+    /// The experimenter's token for /api/admin (at least 16 characters); without it one is
+    /// generated at first start into DATA_DIR/admin-token (mode 0600) and printed once.
+    #[arg(long, env = "RILI_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<String>,
 }
 
 impl Opts {
@@ -52,6 +56,7 @@ impl Opts {
             seed: self.seed,
             save_every: Duration::from_secs(self.save_every_s.max(1)),
             agent_config: AgentConfig::new(),
+            admin_token: self.admin_token.clone(),
         }
     }
 }

@@ -154,11 +154,16 @@ fn random_string(n: usize, alphabet: &[u8]) -> String {
         .collect()
 }
 
-fn new_token() -> String {
+/// A random secret of `n` letters and digits.
+pub fn new_secret(n: usize) -> String {
     random_string(
-        40,
+        n,
         b"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789",
     )
+}
+
+fn new_token() -> String {
+    new_secret(40)
 }
 
 fn new_code() -> String {

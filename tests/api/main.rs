@@ -1,6 +1,7 @@
 //! Integration tests of the study server: the real router on a loopback port, a temporary
 //! SQLite file, real burn agents (small ones, where the point is the mechanics).
 
+mod admin;
 mod bad_input;
 mod flow;
 mod helpers;

@@ -1,0 +1,154 @@
+//! The experimenter's side: the admin token and the admin JSON API under `/api/admin/`.
+
+use std::path::Path;
+
+use anyhow::Context;
+use axum::Json;
+use axum::extract::State;
+use axum::http::HeaderMap;
+use serde::Serialize;
+use subtle::ConstantTimeEq;
+
+use super::AppState;
+use super::error::ApiError;
+use super::service::sha256_hex;
+use crate::db::{participant, study};
+use crate::study::learner::LearnerStatus;
+
+/// The file in the data directory that holds a generated admin token.
+pub const TOKEN_FILE: &str = "admin-token";
+
+/// The admin token: `given` (from `RILI_ADMIN_TOKEN`) if set, else the one stored in the data
+/// directory, else a new one written there with mode 0600. Returns it and whether it is new
+/// (a new token is printed once by the caller).
+pub fn admin_token(data_dir: &Path, given: Option<&str>) -> anyhow::Result<(String, bool)> {
+    if let Some(t) = given.map(str::trim).filter(|t| !t.is_empty()) {
+        anyhow::ensure!(
+            t.len() >= 16,
+            "RILI_ADMIN_TOKEN must be at least 16 characters"
+        );
+        return Ok((t.to_string(), false));
+    }
+    let path = data_dir.join(TOKEN_FILE);
+    if let Ok(t) = std::fs::read_to_string(&path) {
+        let t = t.trim().to_string();
+        anyhow::ensure!(
+            !t.is_empty(),
+            "{} is empty: delete it to get a new token",
+            path.display()
+        );
+        return Ok((t, false));
+    }
+    let token = super::service::new_secret(48);
+    write_private(&path, &token).with_context(|| format!("writing {}", path.display()))?;
+    Ok((token, true))
+}
+
+#[cfg(unix)]
+fn write_private(path: &Path, token: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)?;
+    writeln!(f, "{token}")
+}
+
+#[cfg(not(unix))]
+fn write_private(path: &Path, token: &str) -> std::io::Result<()> {
+    std::fs::write(path, format!("{token}\n"))
+}
+
+/// Lets the request through when it carries the admin token as `Authorization: Bearer`.
+///
+/// A participant's token is just another wrong token here.
+pub fn require_admin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
+    let token = headers
+        .get(axum::http::header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .ok_or(ApiError::Unauthorized)?;
+    let given = sha256_hex(token.trim());
+    if bool::from(given.as_bytes().ct_eq(state.admin_token_hash.as_bytes())) {
+        Ok(())
+    } else {
+        Err(ApiError::Unauthorized)
+    }
+}
+
+/// One study as the experimenter sees it.
+#[derive(Serialize)]
+pub struct StudySummary {
+    /// The study.
+    #[serde(flatten)]
+    pub study: study::StudyRow,
+    /// Participants entered (bots included).
+    pub participants: usize,
+    /// Of those, simulated ones.
+    pub bots: usize,
+    /// Participants who finished, per order.
+    pub finished: Orders,
+    /// Participants per phase.
+    pub phases: std::collections::BTreeMap<String, usize>,
+    /// The two robots' learning state.
+    pub agents: Agents,
+}
+
+/// Counts per order of the robots.
+#[derive(Serialize, Default)]
+pub struct Orders {
+    /// RILI first.
+    #[serde(rename = "AB")]
+    pub ab: usize,
+    /// LILI first.
+    #[serde(rename = "BA")]
+    pub ba: usize,
+}
+
+/// The learners of a study.
+#[derive(Serialize)]
+pub struct Agents {
+    /// The RILI robot.
+    pub rili: Option<LearnerStatus>,
+    /// The LILI robot.
+    pub lili: Option<LearnerStatus>,
+}
+
+/// `GET /api/admin/studies`
+pub async fn list_studies(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+) -> Result<Json<Vec<StudySummary>>, ApiError> {
+    require_admin(&state, &headers)?;
+    let mut out = Vec::new();
+    for s in study::all(&state.pool).await? {
+        let people = participant::of_study(&state.pool, s.id).await?;
+        let mut finished = Orders::default();
+        let mut phases = std::collections::BTreeMap::new();
+        for p in &people {
+            *phases.entry(p.phase.clone()).or_insert(0) += 1;
+            if p.phase == "done" {
+                match p.arm.as_deref() {
+                    Some("AB") => finished.ab += 1,
+                    Some("BA") => finished.ba += 1,
+                    _ => {}
+                }
+            }
+        }
+        let status = |m| state.learner(s.id, m).map(|l| l.status());
+        out.push(StudySummary {
+            participants: people.len(),
+            bots: people.iter().filter(|p| p.is_bot).count(),
+            finished,
+            phases,
+            agents: Agents {
+                rili: status(crate::agents::Method::Rili),
+                lili: status(crate::agents::Method::Lili),
+            },
+            study: s,
+        });
+    }
+    Ok(Json(out))
+}
