@@ -1,7 +1,10 @@
 //! The command line: one module per subcommand, each with `Opts` and `run(opts)`.
 
+pub mod analyze;
 pub mod bench;
 pub mod bench_serve;
+pub mod bots;
+pub mod export;
 pub mod pretrain;
 pub mod serve;
 pub mod simulate;
@@ -27,10 +30,16 @@ pub enum Command {
     Simulate(simulate::Opts),
     /// Pretrain a study's robots on simulated humans before the first participant.
     Pretrain(pretrain::Opts),
+    /// Run simulated participants against a server, with a report.
+    Bots(bots::Opts),
     /// Time the learning update.
     Bench(bench::Opts),
     /// Statistics for experimenters who bring their own data.
     Stats(stats::Opts),
+    /// Export a study's interactions, participants and paired measures as CSV or JSON Lines.
+    Export(export::Opts),
+    /// The Wilcoxon analysis of a study, RILI against LILI, for each of its measures.
+    Analyze(analyze::Opts),
 }
 
 /// Runs the parsed command.
@@ -39,8 +48,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Serve(opts) => serve::run(opts),
         Command::Simulate(opts) => simulate::run(opts),
         Command::Bench(opts) => bench::run(opts),
+        Command::Bots(opts) => bots::run(opts),
         Command::Pretrain(opts) => pretrain::run(opts),
         Command::Stats(opts) => stats::run(opts),
+        Command::Export(opts) => export::run(opts),
+        Command::Analyze(opts) => analyze::run(opts),
     }
 }
 

@@ -1,5 +1,6 @@
 //! SQLite storage: the connection pool, the embedded migrations, one small module per table.
 
+pub mod export;
 pub mod interaction;
 pub mod participant;
 pub mod plan;

@@ -1,5 +1,6 @@
 //! rili: human-robot co-adaptation studies built on RILI (Parekh & Losey).
 pub mod agents;
+pub mod bots;
 pub mod cli;
 pub mod db;
 pub mod envs;

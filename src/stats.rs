@@ -1,3 +1,4 @@
-//! Statistics for the studies: the Wilcoxon signed-rank test (more to come).
+//! Statistics for the studies: the Wilcoxon signed-rank test and the analysis of a study.
 
+pub mod summary;
 pub mod wilcoxon;

@@ -3,6 +3,7 @@
 
 mod admin;
 mod bad_input;
+mod bots;
 mod flow;
 mod helpers;
 mod restart;

@@ -1,0 +1,289 @@
+//! Writing query rows as CSV or JSON Lines, one row at a time, and ISO-8601 times.
+
+use std::io::Write;
+
+use anyhow::Context;
+use sqlx::Row;
+use sqlx::sqlite::SqliteRow;
+
+/// The output format of an export.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Comma-separated values with a header row (RFC 4180 quoting, `\n` line ends).
+    Csv,
+    /// JSON Lines: one JSON object per line, keys in the CSV header's order.
+    Json,
+}
+
+impl Format {
+    /// The file extension: `csv` or `jsonl`.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Csv => "csv",
+            Format::Json => "jsonl",
+        }
+    }
+}
+
+/// How a selected column is read and written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// An integer.
+    Int,
+    /// A real number (non-finite values are written as empty / `null`).
+    Float,
+    /// An integer 0/1 written as `false` / `true`.
+    Bool,
+    /// Text.
+    Text,
+    /// Text holding JSON: a string in CSV, the value itself in JSON.
+    Json,
+    /// Epoch milliseconds, written twice: `{name}_ms` and `{name}_at` (ISO-8601 UTC).
+    Time,
+}
+
+/// One selected column: its output name and kind. The query selects the columns in order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Column {
+    /// The header name (for [`Kind::Time`], the stem of the two names).
+    pub name: String,
+    /// How to read and write it.
+    pub kind: Kind,
+}
+
+/// A column of a name and a kind.
+pub fn col(name: impl Into<String>, kind: Kind) -> Column {
+    Column {
+        name: name.into(),
+        kind,
+    }
+}
+
+/// A table being written: the header at once, then each row as it comes.
+pub struct Table<W: Write> {
+    out: W,
+    format: Format,
+    columns: Vec<Column>,
+    names: Vec<String>,
+    rows: u64,
+}
+
+impl<W: Write> Table<W> {
+    /// Starts a table (writes the CSV header).
+    pub fn new(mut out: W, format: Format, columns: Vec<Column>) -> anyhow::Result<Self> {
+        let names: Vec<String> = columns
+            .iter()
+            .flat_map(|c| match c.kind {
+                Kind::Time => vec![format!("{}_ms", c.name), format!("{}_at", c.name)],
+                _ => vec![c.name.clone()],
+            })
+            .collect();
+        if format == Format::Csv {
+            let header: Vec<String> = names.iter().map(|n| csv_field(n)).collect();
+            writeln!(out, "{}", header.join(","))?;
+        }
+        Ok(Table {
+            out,
+            format,
+            columns,
+            names,
+            rows: 0,
+        })
+    }
+
+    /// Writes one row whose columns are those of the table, in order.
+    pub fn write_row(&mut self, row: &SqliteRow) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            row.len() == self.columns.len(),
+            "the query selects {} columns for {} in the table",
+            row.len(),
+            self.columns.len()
+        );
+        let mut fields: Vec<String> = Vec::with_capacity(self.names.len());
+        for (i, c) in self.columns.iter().enumerate() {
+            let (csv, json) = (self.format == Format::Csv, self.format == Format::Json);
+            let context = || format!("column {}", c.name);
+            match c.kind {
+                Kind::Int => {
+                    let v: Option<i64> = row.try_get_unchecked(i).with_context(context)?;
+                    fields.push(v.map_or(null(json), |v| v.to_string()));
+                }
+                Kind::Float => {
+                    let v: Option<f64> = row.try_get_unchecked(i).with_context(context)?;
+                    let v = v.filter(|v| v.is_finite());
+                    fields.push(v.map_or(null(json), |v| v.to_string()));
+                }
+                Kind::Bool => {
+                    let v: Option<i64> = row.try_get_unchecked(i).with_context(context)?;
+                    fields.push(v.map_or(null(json), |v| (v != 0).to_string()));
+                }
+                Kind::Text => {
+                    let v: Option<String> = row.try_get_unchecked(i).with_context(context)?;
+                    fields.push(match v {
+                        None => null(json),
+                        Some(s) if csv => csv_field(&defuse_formula(&s)),
+                        Some(s) => serde_json::to_string(&s)?,
+                    });
+                }
+                Kind::Json => {
+                    let v: Option<String> = row.try_get_unchecked(i).with_context(context)?;
+                    fields.push(match v {
+                        None => null(json),
+                        Some(s) if csv => csv_field(&s),
+                        // Parsed, so that a damaged cell cannot break the JSON line.
+                        Some(s) => serde_json::from_str::<serde_json::Value>(&s)
+                            .with_context(|| format!("column {}: stored text is not JSON", c.name))?
+                            .to_string(),
+                    });
+                }
+                Kind::Time => {
+                    let v: Option<i64> = row.try_get_unchecked(i).with_context(context)?;
+                    fields.push(v.map_or(null(json), |v| v.to_string()));
+                    fields.push(match v {
+                        None => null(json),
+                        Some(ms) if csv => iso8601(ms),
+                        Some(ms) => format!("\"{}\"", iso8601(ms)),
+                    });
+                }
+            }
+        }
+        match self.format {
+            Format::Csv => writeln!(self.out, "{}", fields.join(","))?,
+            Format::Json => {
+                let mut line = String::from("{");
+                for (k, (name, value)) in self.names.iter().zip(&fields).enumerate() {
+                    if k > 0 {
+                        line.push(',');
+                    }
+                    line.push_str(&serde_json::to_string(name)?);
+                    line.push(':');
+                    line.push_str(value);
+                }
+                line.push('}');
+                writeln!(self.out, "{line}")?;
+            }
+        }
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Flushes the output; returns the number of rows written (the header not counted).
+    pub fn finish(mut self) -> anyhow::Result<u64> {
+        self.out.flush()?;
+        Ok(self.rows)
+    }
+}
+
+/// An absent value: an empty CSV field, or JSON `null`.
+fn null(json: bool) -> String {
+    if json { "null".into() } else { String::new() }
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Text that a spreadsheet would run as a formula (labels come from entry links, which anyone
+/// can write) gets a leading `'`, as OWASP advises for CSV files opened in spreadsheets.
+fn defuse_formula(s: &str) -> std::borrow::Cow<'_, str> {
+    if s.starts_with(['=', '+', '-', '@', '\t', '\r']) {
+        format!("'{s}").into()
+    } else {
+        s.into()
+    }
+}
+
+/// Epoch milliseconds as ISO-8601 UTC with milliseconds: `2026-12-12T09:01:59.310Z`.
+pub fn iso8601(ms: i64) -> String {
+    let days = ms.div_euclid(86_400_000);
+    let in_day = ms.rem_euclid(86_400_000);
+    let (year, month, day) = civil_from_days(days);
+    let (h, m) = (in_day / 3_600_000, in_day / 60_000 % 60);
+    let (s, milli) = (in_day / 1000 % 60, in_day % 1000);
+    format!("{year:04}-{month:02}-{day:02}T{h:02}:{m:02}:{s:02}.{milli:03}Z")
+}
+
+/// The proleptic Gregorian date of a day count from 1970-01-01, after Howard Hinnant's
+/// `civil_from_days` (<https://howardhinnant.github.io/date_algorithms.html>): shift the year to
+/// start in March, so that the leap day ends it, then count 400-year eras of 146097 days.
+fn civil_from_days(days: i64) -> (i64, i64, i64) {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097); // day of the era, 0..=146096
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365; // 0..=399
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100); // day of the March-based year
+    let mp = (5 * doy + 2) / 153; // March = 0
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    (year, month, day)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn times_convert_to_iso_8601_utc() {
+        // Expected values from Python's datetime with timezone.utc.
+        let cases = [
+            (0, "1970-01-01T00:00:00.000Z"),
+            (1_797_066_119_310, "2026-12-12T09:01:59.310Z"),
+            (951_868_799_999, "2000-02-29T23:59:59.999Z"),
+            (946_598_400_000, "1999-12-31T00:00:00.000Z"),
+            (4_107_587_696_789, "2100-03-01T12:34:56.789Z"),
+            (-1, "1969-12-31T23:59:59.999Z"),
+            (-2_208_988_800_000, "1900-01-01T00:00:00.000Z"),
+        ];
+        for (ms, iso) in cases {
+            assert_eq!(iso8601(ms), iso, "{ms}");
+        }
+    }
+
+    #[test]
+    fn every_day_of_four_centuries_follows_the_one_before() {
+        let mut prev = civil_from_days(-1);
+        for days in 0..146_097 {
+            let (y, m, d) = civil_from_days(days);
+            let leap = y % 4 == 0 && (y % 100 != 0 || y % 400 == 0);
+            let month_len = [
+                31,
+                28 + i64::from(leap),
+                31,
+                30,
+                31,
+                30,
+                31,
+                31,
+                30,
+                31,
+                30,
+                31,
+            ];
+            let next = if prev.2 < month_len[prev.1 as usize - 1] {
+                (prev.0, prev.1, prev.2 + 1)
+            } else if prev.1 < 12 {
+                (prev.0, prev.1 + 1, 1)
+            } else {
+                (prev.0 + 1, 1, 1)
+            };
+            assert_eq!((y, m, d), next, "day {days}");
+            prev = (y, m, d);
+        }
+    }
+
+    #[test]
+    fn csv_fields_are_quoted_only_when_needed() {
+        assert_eq!(csv_field("plain"), "plain");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_field("two\nlines"), "\"two\nlines\"");
+        assert_eq!(defuse_formula("=HYPERLINK(1)"), "'=HYPERLINK(1)");
+        assert_eq!(defuse_formula("alice"), "alice");
+    }
+}
