@@ -76,6 +76,12 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             "  data:         {}",
             server::database_path(&opts.data_dir).display()
         );
+        if let Some(token) = &running.new_admin_token {
+            println!(
+                "  admin token:  {token}  (shown once; kept in {})",
+                opts.data_dir.join(crate::web::admin::TOKEN_FILE).display()
+            );
+        }
         shutdown_signal().await;
         tracing::info!("shutting down: finishing requests and saving the agents");
         running.shutdown().await

@@ -42,3 +42,67 @@ fn pretrain_refuses_an_unknown_study_and_a_tag_study() {
     ]);
     assert!(err.contains("--pretrain-interactions"), "{err}");
 }
+
+/// Starts `rili serve` on `dir` and returns what it printed up to its last start-up line.
+fn startup_lines(dir: &std::path::Path) -> Vec<String> {
+    use std::io::{BufRead, BufReader};
+    use std::time::Duration;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rili"))
+        .args([
+            "serve",
+            "--addr",
+            "127.0.0.1:0",
+            "--pretrain-interactions",
+            "60",
+            "--data-dir",
+        ])
+        .arg(dir)
+        .env("RUST_LOG", "warn")
+        .env_remove("RILI_ADMIN_TOKEN")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let out = child.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let mut lines = Vec::new();
+    // The first line may wait for start-up; the rest follow at once.
+    let mut wait = Duration::from_secs(120);
+    while let Ok(line) = rx.recv_timeout(wait) {
+        lines.push(line);
+        wait = Duration::from_secs(2);
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    lines
+}
+
+#[test]
+fn serve_prints_its_urls_and_a_new_admin_token_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = startup_lines(dir.path());
+    assert!(
+        first[0].starts_with("rili is serving http://127.0.0.1:"),
+        "{first:?}"
+    );
+    assert!(
+        first.iter().any(|l| l.contains("/s/tag")) && first.iter().any(|l| l.contains("/s/blocks"))
+    );
+    let token_line = first
+        .iter()
+        .find(|l| l.contains("admin token:"))
+        .expect("a new token is printed");
+    let token = std::fs::read_to_string(dir.path().join(rili::web::admin::TOKEN_FILE)).unwrap();
+    assert!(token_line.contains(token.trim()), "{token_line}");
+    let again = startup_lines(dir.path());
+    assert!(again[0].starts_with("rili is serving"), "{again:?}");
+    assert!(
+        !again.iter().any(|l| l.contains("admin token")),
+        "printed once only: {again:?}"
+    );
+}
