@@ -25,7 +25,6 @@
   const TWO_PI = 2 * Math.PI;
 
   function create(root, ctx) {
-    const reduceMotion = window.matchMedia && window.matchMedia("(prefers-reduced-motion: reduce)").matches;
     let chosen = null;
     let result = null;
     let shown = 0;
@@ -144,28 +143,22 @@
     // ------------------------------------------------------------ the result
 
     function animate() {
-      const start = performance.now();
       const segments = result.path.length - 1;
-      const finish = () => {
-        if (done) return;
-        shown = segments;
-        showOutcome();
-        draw();
-      };
-      if (reduceMotion || segments <= 0) {
-        finish();
-        return;
-      }
-      const frame = (now) => {
-        if (done) return;
-        // A frame time may be a little earlier than the start.
-        shown = Math.max(0, Math.min(segments, ((now - start) / ANIMATION_MS) * segments));
-        draw();
-        if (shown >= segments) finish();
-        else requestAnimationFrame(frame);
-      };
-      requestAnimationFrame(frame);
-      setTimeout(finish, ANIMATION_MS + 500); // in case frames are throttled
+      window.StudyGames.animatePath(
+        segments,
+        ANIMATION_MS,
+        (s) => {
+          if (done) return;
+          shown = s;
+          draw();
+        },
+        () => {
+          if (done) return;
+          shown = segments;
+          showOutcome();
+          draw();
+        },
+      );
     }
 
     function showOutcome() {

@@ -4,6 +4,34 @@
 (function () {
   "use strict";
 
+  // Shared by the game modules: animates a robot path of `segments` segments over `ms`,
+  // calling step(shown) on each frame (shown grows from 0 to segments) and finish() once.
+  window.StudyGames = window.StudyGames || {};
+  window.StudyGames.animatePath = function (segments, ms, step, finish) {
+    let ended = false;
+    const end = () => {
+      if (ended) return;
+      ended = true;
+      finish();
+    };
+    const reduceMotion = window.matchMedia && window.matchMedia("(prefers-reduced-motion: reduce)").matches;
+    if (reduceMotion || segments <= 0) {
+      end();
+      return;
+    }
+    const start = performance.now();
+    const frame = (now) => {
+      if (ended) return;
+      // A frame time may be a little earlier than the start.
+      const shown = Math.max(0, Math.min(segments, ((now - start) / ms) * segments));
+      step(shown);
+      if (shown >= segments) end();
+      else requestAnimationFrame(frame);
+    };
+    requestAnimationFrame(frame);
+    setTimeout(end, ms + 500); // in case frames are throttled
+  };
+
   const app = document.getElementById("app");
   const view = document.getElementById("view");
   const alertBox = document.getElementById("alert");

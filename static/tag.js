@@ -30,7 +30,6 @@
     const state = ctx.state;
     const prev = typeof state.previous_theta === "number" ? state.previous_theta : null;
     const maxStep = typeof state.max_step === "number" ? state.max_step : Math.PI / 2;
-    const reduceMotion = window.matchMedia && window.matchMedia("(prefers-reduced-motion: reduce)").matches;
 
     let theta = null; // the selected hiding place
     let hover = null; // where a click would put it
@@ -180,28 +179,22 @@
     // ------------------------------------------------------------ the result
 
     function animate() {
-      const start = performance.now();
       const segments = result.path.length - 1;
-      const finish = () => {
-        if (done) return;
-        shown = segments;
-        draw();
-        showOutcome();
-      };
-      if (reduceMotion || segments <= 0) {
-        finish();
-        return;
-      }
-      const frame = (now) => {
-        if (done) return;
-        // A frame time may be a little earlier than the start.
-        shown = Math.max(0, Math.min(segments, ((now - start) / ANIMATION_MS) * segments));
-        draw();
-        if (shown >= segments) finish();
-        else requestAnimationFrame(frame);
-      };
-      requestAnimationFrame(frame);
-      setTimeout(finish, ANIMATION_MS + 500); // in case frames are throttled
+      window.StudyGames.animatePath(
+        segments,
+        ANIMATION_MS,
+        (s) => {
+          if (done) return;
+          shown = s;
+          draw();
+        },
+        () => {
+          if (done) return;
+          shown = segments;
+          draw();
+          showOutcome();
+        },
+      );
     }
 
     function showOutcome() {
