@@ -2,6 +2,7 @@
 
 pub mod admin;
 pub mod api;
+pub mod dashboard;
 pub mod error;
 pub mod pages;
 pub mod server;
@@ -98,6 +99,8 @@ pub fn app(state: AppState) -> Router {
             post(api::submit_choice),
         )
         .route("/api/admin/studies", get(admin::list_studies))
+        .route("/admin", get(dashboard::show_dashboard))
+        .route("/admin/login", post(dashboard::log_in))
         .fallback(api::not_found)
         .layer((
             TraceLayer::new_for_http(),

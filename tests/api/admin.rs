@@ -91,3 +91,55 @@ async fn a_given_admin_token_replaces_the_generated_one() {
         .expect("a short token is refused");
     assert!(err.to_string().contains("at least 16 characters"), "{err}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_dashboard_needs_a_login_with_the_admin_token() {
+    let dir = tempfile::tempdir().unwrap();
+    let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
+    let token = app
+        .server
+        .as_ref()
+        .unwrap()
+        .new_admin_token
+        .clone()
+        .unwrap();
+    let (p, _) = app.enter("tag", json!({"bot": true})).await;
+    let no_redirects = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap();
+    let page = |cookie: Option<String>| {
+        let mut req = no_redirects.get(app.url("/admin"));
+        if let Some(c) = cookie {
+            req = req.header("cookie", c);
+        }
+        async move { req.send().await.unwrap().text().await.unwrap() }
+    };
+    assert!(page(None).await.contains("Admin token"), "the login form");
+    assert!(
+        page(Some(format!("rili_admin={}", p.token)))
+            .await
+            .contains("Admin token"),
+        "a participant's token opens nothing"
+    );
+    let login = |t: &str| {
+        no_redirects
+            .post(app.url("/admin/login"))
+            .header("content-type", "application/x-www-form-urlencoded")
+            .body(format!("token={t}"))
+            .send()
+    };
+    assert_eq!(login("wrong").await.unwrap().status(), 401);
+    let res = login(&token).await.unwrap();
+    assert_eq!(res.status(), 303);
+    let cookie = res.headers()["set-cookie"].to_str().unwrap().to_string();
+    assert!(
+        cookie.contains("HttpOnly") && cookie.contains("SameSite=Strict"),
+        "{cookie}"
+    );
+    let html = page(Some(cookie.split(';').next().unwrap().to_string())).await;
+    assert!(
+        html.contains("Dashboard") && html.contains("<svg") && html.contains(&p.code),
+        "{html}"
+    );
+}

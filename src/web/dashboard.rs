@@ -1,0 +1,249 @@
+//! The experimenter's dashboard at `/admin`: log in with the admin token (an HttpOnly,
+//! SameSite=Strict cookie), then each study's participants, orders, robots and learning curves,
+//! refreshed every 10 seconds.
+
+use askama::Template;
+use axum::Form;
+use axum::extract::State;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{Html, IntoResponse, Redirect, Response};
+use serde::Deserialize;
+use subtle::ConstantTimeEq;
+
+use super::AppState;
+use super::error::ApiError;
+use super::service::sha256_hex;
+use crate::db::{participant, study};
+use crate::study::learner::LearnerStatus;
+
+const COOKIE: &str = "rili_admin";
+
+/// The login form.
+#[derive(Template)]
+#[template(path = "admin_login.html")]
+pub struct LoginPage {
+    /// A message after a failed attempt.
+    pub message: Option<String>,
+}
+
+/// One participant's row.
+pub struct PersonRow {
+    /// Public code.
+    pub code: String,
+    /// AB, BA or "-".
+    pub arm: String,
+    /// Phase.
+    pub phase: String,
+    /// Interactions done (not practice).
+    pub done: i64,
+    /// Minutes since last seen.
+    pub idle_min: i64,
+    /// A bot.
+    pub bot: bool,
+}
+
+/// One robot's state as shown.
+pub struct RobotRow {
+    /// `A`-side name is not used here: the experimenter sees the method.
+    pub method: &'static str,
+    /// The learner's status.
+    pub status: LearnerStatus,
+}
+
+/// One study on the dashboard.
+pub struct StudyView {
+    /// Slug.
+    pub slug: String,
+    /// Game.
+    pub game: String,
+    /// Interactions per robot.
+    pub per_method: i64,
+    /// Open for new participants.
+    pub open: bool,
+    /// Participants.
+    pub people: Vec<PersonRow>,
+    /// Finished per order.
+    pub finished_ab: usize,
+    /// Finished per order.
+    pub finished_ba: usize,
+    /// The robots.
+    pub robots: Vec<RobotRow>,
+    /// The plot's name.
+    pub plot_title: String,
+    /// An SVG plot of the per-interaction mean measure per method.
+    pub plot_svg: String,
+}
+
+/// The dashboard.
+#[derive(Template)]
+#[template(path = "admin.html")]
+pub struct DashboardPage {
+    /// Every study.
+    pub studies: Vec<StudyView>,
+}
+
+fn logged_in(state: &AppState, headers: &HeaderMap) -> bool {
+    let Some(cookies) = headers.get(header::COOKIE).and_then(|v| v.to_str().ok()) else {
+        return false;
+    };
+    cookies
+        .split(';')
+        .filter_map(|c| c.trim().strip_prefix(&format!("{COOKIE}=")))
+        .any(|t| {
+            bool::from(
+                sha256_hex(t)
+                    .as_bytes()
+                    .ct_eq(state.admin_token_hash.as_bytes()),
+            )
+        })
+}
+
+fn render(t: &impl Template, status: StatusCode) -> Response {
+    match t.render() {
+        Ok(html) => (status, Html(html)).into_response(),
+        Err(e) => ApiError::Internal(e.into()).into_response(),
+    }
+}
+
+/// `GET /admin`: the dashboard, or the login form.
+pub async fn show_dashboard(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    if !logged_in(&state, &headers) {
+        return Ok(render(&LoginPage { message: None }, StatusCode::OK));
+    }
+    let mut studies = Vec::new();
+    let now = crate::db::now_ms();
+    for s in study::all(&state.pool).await? {
+        let done: Vec<(i64, i64)> = sqlx::query_as(
+            "select participant_id, count(*) from interaction where study_id = ? and practice = 0 group by participant_id",
+        )
+        .bind(s.id)
+        .fetch_all(&state.pool)
+        .await?;
+        let done: std::collections::HashMap<i64, i64> = done.into_iter().collect();
+        let rows = participant::of_study(&state.pool, s.id).await?;
+        let count = |arm: &str| {
+            rows.iter()
+                .filter(|p| p.phase == "done" && p.arm.as_deref() == Some(arm))
+                .count()
+        };
+        let (finished_ab, finished_ba) = (count("AB"), count("BA"));
+        let people = rows
+            .iter()
+            .map(|p| PersonRow {
+                code: p.code.clone(),
+                arm: p.arm.clone().unwrap_or_else(|| "-".into()),
+                phase: p.phase.clone(),
+                done: done.get(&p.id).copied().unwrap_or(0),
+                idle_min: (now - p.last_seen_ms) / 60_000,
+                bot: p.is_bot,
+            })
+            .collect();
+        let robots = [crate::agents::Method::Rili, crate::agents::Method::Lili]
+            .into_iter()
+            .filter_map(|m| {
+                state.learner(s.id, m).map(|l| RobotRow {
+                    method: m.name(),
+                    status: l.status(),
+                })
+            })
+            .collect();
+        let (title, measure) = if s.game == "tag" {
+            (
+                "Distance (mean over participants) by interaction",
+                "avg(distance)",
+            )
+        } else {
+            ("Matching Blocks share by interaction", "avg(matched)")
+        };
+        let sql = format!(
+            "select method, idx, {measure} from interaction where study_id = ? and practice = 0 group by method, idx order by idx"
+        );
+        let points: Vec<(String, i64, f64)> = sqlx::query_as(sqlx::AssertSqlSafe(sql))
+            .bind(s.id)
+            .fetch_all(&state.pool)
+            .await?;
+        studies.push(StudyView {
+            plot_svg: line_plot(&points, s.interactions_per_method),
+            plot_title: title.to_string(),
+            slug: s.slug,
+            game: s.game,
+            per_method: s.interactions_per_method,
+            open: s.open,
+            people,
+            finished_ab,
+            finished_ba,
+            robots,
+        });
+    }
+    Ok(render(&DashboardPage { studies }, StatusCode::OK))
+}
+
+/// The login form's body.
+#[derive(Deserialize)]
+pub struct Login {
+    /// The admin token.
+    pub token: String,
+}
+
+/// `POST /admin/login`: sets the cookie when the token is right.
+pub async fn log_in(State(state): State<AppState>, Form(form): Form<Login>) -> Response {
+    let given = sha256_hex(form.token.trim());
+    if !bool::from(given.as_bytes().ct_eq(state.admin_token_hash.as_bytes())) {
+        return render(
+            &LoginPage {
+                message: Some("That is not the admin token.".into()),
+            },
+            StatusCode::UNAUTHORIZED,
+        );
+    }
+    let cookie = format!(
+        "{COOKIE}={}; HttpOnly; SameSite=Strict; Path=/admin",
+        form.token.trim()
+    );
+    let mut res = Redirect::to("/admin").into_response();
+    if let Ok(v) = HeaderValue::from_str(&cookie) {
+        res.headers_mut().insert(header::SET_COOKIE, v);
+    }
+    res
+}
+
+/// A small SVG line plot: one line per method over the interaction index.
+fn line_plot(points: &[(String, i64, f64)], n: i64) -> String {
+    let (w, h, pad) = (560.0, 220.0, 36.0);
+    let max_y = points.iter().map(|p| p.2).fold(0.0f64, f64::max).max(1e-9) * 1.1;
+    let x = |i: i64| pad + (i - 1) as f64 / (n.max(2) - 1) as f64 * (w - 2.0 * pad);
+    let y = |v: f64| h - pad - v / max_y * (h - 2.0 * pad);
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\">\
+         <line x1=\"{pad}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"#888\"/><line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{b}\" stroke=\"#888\"/>\
+         <text x=\"{pad}\" y=\"{t}\" font-size=\"11\">{max_y:.2}</text><text x=\"{r}\" y=\"{l}\" font-size=\"11\" text-anchor=\"end\">interaction {n}</text>",
+        b = h - pad,
+        r = w - pad,
+        t = pad - 6.0,
+        l = h - pad + 16.0
+    );
+    for (method, color, dy) in [("rili", "#1f77b4", 0.0), ("lili", "#ff7f0e", 14.0)] {
+        let pts: Vec<String> = points
+            .iter()
+            .filter(|p| p.0 == method)
+            .map(|p| format!("{:.1},{:.1}", x(p.1), y(p.2)))
+            .collect();
+        if !pts.is_empty() {
+            svg.push_str(&format!(
+                "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>",
+                pts.join(" ")
+            ));
+        }
+        svg.push_str(&format!(
+            "<text x=\"{}\" y=\"{}\" font-size=\"12\" fill=\"{color}\">{}</text>",
+            w - pad - 40.0,
+            pad + dy,
+            method.to_uppercase()
+        ));
+    }
+    svg.push_str("</svg>");
+    svg
+}
