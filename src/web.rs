@@ -99,6 +99,14 @@ pub fn app(state: AppState) -> Router {
             post(api::submit_choice),
         )
         .route("/api/admin/studies", get(admin::list_studies))
+        .route(
+            "/api/admin/studies/{study}/analysis",
+            get(admin::get_analysis),
+        )
+        .route(
+            "/api/admin/studies/{study}/export/{table}",
+            get(admin::export_table),
+        )
         .route("/admin", get(dashboard::show_dashboard))
         .route("/admin/login", post(dashboard::log_in))
         .fallback(api::not_found)

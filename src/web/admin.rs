@@ -152,3 +152,108 @@ pub async fn list_studies(
     }
     Ok(Json(out))
 }
+
+/// The query of the export and analysis calls.
+#[derive(serde::Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ExportQuery {
+    /// `csv` (default) or `json` (JSON Lines).
+    pub format: Option<String>,
+    /// Include simulated participants.
+    #[serde(default)]
+    pub include_bots: bool,
+}
+
+async fn study_by_slug(state: &AppState, slug: &str) -> Result<study::StudyRow, ApiError> {
+    study::by_slug(&state.pool, slug)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))
+}
+
+/// `GET /api/admin/studies/{study}/analysis[?include_bots=true]`: the Wilcoxon analysis.
+pub async fn get_analysis(
+    State(state): State<AppState>,
+    axum::extract::Path(slug): axum::extract::Path<String>,
+    axum::extract::Query(q): axum::extract::Query<ExportQuery>,
+    headers: HeaderMap,
+) -> Result<Json<crate::stats::summary::Analysis>, ApiError> {
+    require_admin(&state, &headers)?;
+    let s = study_by_slug(&state, &slug).await?;
+    let mut tx = state.pool.begin().await?;
+    let data = crate::db::export::analysis_data(&mut tx, &s, q.include_bots).await?;
+    tx.rollback().await?;
+    Ok(Json(crate::stats::summary::analyze(&data)))
+}
+
+/// `GET /api/admin/studies/{study}/export/{table}[?format=csv|json&include_bots=true]`:
+/// `interactions`, `participants`, `participants_external` or `paired`, streamed: the export
+/// is written to a temporary file (not memory) and sent from there.
+pub async fn export_table(
+    State(state): State<AppState>,
+    axum::extract::Path((slug, table)): axum::extract::Path<(String, String)>,
+    axum::extract::Query(q): axum::extract::Query<ExportQuery>,
+    headers: HeaderMap,
+) -> Result<axum::response::Response, ApiError> {
+    use crate::db::export::{self, Format};
+    use axum::response::IntoResponse;
+    require_admin(&state, &headers)?;
+    let s = study_by_slug(&state, &slug).await?;
+    let format = match q.format.as_deref() {
+        None | Some("csv") => Format::Csv,
+        Some("json") => Format::Json,
+        Some(other) => {
+            return Err(ApiError::Unprocessable(format!(
+                "format must be csv or json, not {other:?}"
+            )));
+        }
+    };
+    if ![
+        "interactions",
+        "participants",
+        "participants_external",
+        "paired",
+    ]
+    .contains(&table.as_str())
+    {
+        return Err(ApiError::NotFound(format!(
+            "no export {table:?}: interactions, participants, participants_external or paired"
+        )));
+    }
+    let path = std::env::temp_dir().join(format!("rili-export-{}", super::service::new_secret(16)));
+    let file = std::fs::File::create(&path).map_err(anyhow::Error::from)?;
+    let out = std::io::BufWriter::new(file);
+    let mut tx = state.pool.begin().await?;
+    let db = &mut *tx;
+    let written = match table.as_str() {
+        "interactions" => export::interactions(db, &s, q.include_bots, format, out).await,
+        "participants" => export::participants(db, &s, q.include_bots, format, out).await,
+        "participants_external" => {
+            export::participants_external(db, &s, q.include_bots, format, out).await
+        }
+        _ => export::paired(db, &s, q.include_bots, format, out).await,
+    };
+    tx.rollback().await?;
+    let opened = tokio::fs::File::open(&path).await;
+    // Unlinked now, the open file is still read to the end; nothing is left behind.
+    let _ = std::fs::remove_file(&path);
+    written?;
+    let body = axum::body::Body::from_stream(tokio_util::io::ReaderStream::new(
+        opened.map_err(anyhow::Error::from)?,
+    ));
+    let kind = match format {
+        Format::Csv => "text/csv; charset=utf-8",
+        Format::Json => "application/jsonl; charset=utf-8",
+    };
+    let name = format!(
+        "attachment; filename=\"{slug}-{table}.{}\"",
+        format.extension()
+    );
+    Ok((
+        [
+            (axum::http::header::CONTENT_TYPE, kind.to_string()),
+            (axum::http::header::CONTENT_DISPOSITION, name),
+        ],
+        body,
+    )
+        .into_response())
+}

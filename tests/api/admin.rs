@@ -143,3 +143,86 @@ async fn the_dashboard_needs_a_login_with_the_admin_token() {
         "{html}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_admin_export_and_analysis_serve_what_is_stored() {
+    let dir = tempfile::tempdir().unwrap();
+    let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
+    let token = app
+        .server
+        .as_ref()
+        .unwrap()
+        .new_admin_token
+        .clone()
+        .unwrap();
+    let cfg = rili::bots::BotConfig {
+        url: app.base.clone(),
+        study: "tag".into(),
+        participants: 3,
+        concurrency: 3,
+        policy: rili::bots::policy::Policy::Mixed,
+        seed: 1,
+        think_ms: (0, 0),
+        faults: Vec::new(),
+        retry_for: std::time::Duration::from_secs(10),
+    };
+    rili::bots::run(&cfg).await.unwrap();
+    let get = |path: String, t: Option<String>| {
+        let mut req = app.client.get(app.url(&path));
+        if let Some(t) = t {
+            req = req.bearer_auth(t);
+        }
+        async move {
+            let res = req.send().await.unwrap();
+            (res.status().as_u16(), res.text().await.unwrap())
+        }
+    };
+    let base = "/api/admin/studies/tag".to_string();
+    let (s, csv) = get(
+        format!("{base}/export/interactions?include_bots=true"),
+        Some(token.clone()),
+    )
+    .await;
+    assert_eq!(s, 200, "{csv}");
+    let stored = app.count("select count(*) from interaction").await;
+    assert_eq!(
+        csv.lines().count() as i64,
+        stored + 1,
+        "a header and every stored interaction"
+    );
+    let (s, body) = get(format!("{base}/export/interactions"), Some(token.clone())).await;
+    assert_eq!(
+        (s, body.lines().count()),
+        (200, 1),
+        "bots are left out by default"
+    );
+    let (s, jsonl) = get(
+        format!("{base}/export/paired?format=json&include_bots=true"),
+        Some(token.clone()),
+    )
+    .await;
+    assert_eq!(s, 200);
+    assert_eq!(jsonl.lines().count(), 3);
+    for (path, status) in [
+        (format!("{base}/export/secrets"), 404),
+        (format!("{base}/export/paired?format=xml"), 422),
+        ("/api/admin/studies/pong/analysis".to_string(), 404),
+    ] {
+        assert_eq!(
+            get(path.clone(), Some(token.clone())).await.0,
+            status,
+            "{path}"
+        );
+    }
+    assert_eq!(
+        get(format!("{base}/export/interactions"), None).await.0,
+        401
+    );
+    let (s, analysis) = get(
+        format!("{base}/analysis?include_bots=true"),
+        Some(token.clone()),
+    )
+    .await;
+    assert_eq!(s, 200, "{analysis}");
+    assert!(analysis.contains("convention"), "{analysis}");
+}
