@@ -33,6 +33,9 @@ impl Verification {
     }
 }
 
+/// Interactions stored per bot code: (block, index, choice), practice left out.
+type Stored = BTreeMap<String, Vec<(i64, i64, f64)>>;
+
 /// Compares the bots' acknowledged interactions with the database in `data_dir`.
 pub async fn against_database(
     data_dir: &Path,
@@ -45,9 +48,8 @@ pub async fn against_database(
         data_dir.display()
     );
     let pool = crate::db::connect(&db).await?;
-    let mut v = Verification::default();
-    for o in outcomes {
-        let Some(code) = &o.code else { continue };
+    let mut stored = Stored::new();
+    for code in outcomes.iter().filter_map(|o| o.code.as_ref()) {
         let rows: Vec<(i64, i64, f64)> = sqlx::query_as(
             "select i.block, i.idx, i.choice from interaction i join participant p on p.id = i.participant_id \
              where p.code = ? and i.practice = 0 order by i.block, i.idx",
@@ -56,8 +58,70 @@ pub async fn against_database(
         .fetch_all(&pool)
         .await
         .context("reading the stored interactions")?;
+        stored.insert(code.clone(), rows);
+    }
+    pool.close().await;
+    Ok(compare(outcomes, &stored))
+}
+
+/// Compares the bots' acknowledged interactions with the study's export, fetched from the
+/// server with the admin token (`/api/admin/studies/{study}/export/interactions`).
+pub async fn against_export(
+    url: &str,
+    study: &str,
+    token: &str,
+    outcomes: &[BotOutcome],
+) -> anyhow::Result<Verification> {
+    let res = reqwest::Client::new()
+        .get(format!(
+            "{}/api/admin/studies/{study}/export/interactions?format=json&include_bots=true",
+            url.trim_end_matches('/')
+        ))
+        .bearer_auth(token)
+        .send()
+        .await
+        .context("fetching the export")?;
+    let status = res.status();
+    let text = res.text().await.context("reading the export")?;
+    anyhow::ensure!(
+        status.is_success(),
+        "the export answered {status}: {}",
+        super::short(&serde_json::Value::String(text))
+    );
+    let mut stored = Stored::new();
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let row: serde_json::Value =
+            serde_json::from_str(line).context("an export line is not JSON")?;
+        if row["practice"] == true {
+            continue;
+        }
+        let code = row["participant"]
+            .as_str()
+            .context("an export row without a participant")?;
+        let field = |k: &str| {
+            row[k]
+                .as_f64()
+                .with_context(|| format!("an export row without {k}"))
+        };
+        stored.entry(code.to_string()).or_default().push((
+            field("block")? as i64,
+            field("idx")? as i64,
+            field("choice")?,
+        ));
+    }
+    Ok(compare(outcomes, &stored))
+}
+
+fn compare(outcomes: &[BotOutcome], stored_by_code: &Stored) -> Verification {
+    let mut v = Verification::default();
+    for o in outcomes {
+        let Some(code) = &o.code else { continue };
         let mut stored: BTreeMap<(i64, i64), Vec<f64>> = BTreeMap::new();
-        for (b, k, c) in rows {
+        for &(b, k, c) in stored_by_code
+            .get(code)
+            .map(Vec::as_slice)
+            .unwrap_or_default()
+        {
             stored.entry((b, k)).or_default().push(c);
         }
         v.duplicates += stored.values().filter(|c| c.len() > 1).count() as u64;
@@ -74,6 +138,5 @@ pub async fn against_database(
             v.unacknowledged.push(format!("{code} {}/{}", key.0, key.1));
         }
     }
-    pool.close().await;
-    Ok(v)
+    v
 }

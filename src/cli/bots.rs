@@ -37,7 +37,11 @@ pub struct Opts {
     /// Seconds to keep retrying while the server is unreachable.
     #[arg(long, default_value_t = 60)]
     pub retry_s: u64,
-    /// The server's data directory, to verify what was stored (same machine).
+    /// The admin token, to verify what was stored through the server's export.
+    #[arg(long, env = "RILI_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<String>,
+    /// The server's data directory, to verify what was stored (same machine; used when no
+    /// admin token is given).
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
     /// Print the report as one JSON object.
@@ -90,8 +94,14 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
     let report = runtime.block_on(async {
         let (outcomes, timings, wall) = bots::run(&config).await?;
         let mut report = bots::report(&config, &outcomes, timings, wall);
-        if let Some(dir) = &opts.data_dir {
-            let v = bots::verify::against_database(dir, &outcomes).await?;
+        let v = match (&opts.admin_token, &opts.data_dir) {
+            (Some(token), _) => {
+                Some(bots::verify::against_export(&opts.url, &opts.study, token, &outcomes).await?)
+            }
+            (None, Some(dir)) => Some(bots::verify::against_database(dir, &outcomes).await?),
+            (None, None) => None,
+        };
+        if let Some(v) = v {
             report.verified = Some(v.ok());
             report.verification = Some(v);
         }
@@ -132,7 +142,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                 v.unacknowledged.len(),
                 v.duplicates
             ),
-            _ => println!("verified: not checked (give --data-dir)"),
+            _ => println!("verified: not checked (give --admin-token or --data-dir)"),
         }
     }
     anyhow::ensure!(
