@@ -4,6 +4,7 @@ pub mod admin;
 pub mod api;
 pub mod dashboard;
 pub mod error;
+pub mod manage;
 pub mod pages;
 pub mod server;
 pub mod service;
@@ -56,6 +57,8 @@ pub struct AppState {
     pub config: Arc<WebConfig>,
     /// sha256 of the admin token, hex.
     pub admin_token_hash: Arc<String>,
+    /// How the server was started (for the robots of studies created later).
+    pub options: Arc<server::ServerOptions>,
 }
 
 impl AppState {
@@ -98,7 +101,19 @@ pub fn app(state: AppState) -> Router {
             "/api/participants/{participant}/choices",
             post(api::submit_choice),
         )
-        .route("/api/admin/studies", get(admin::list_studies))
+        .route(
+            "/api/admin/studies",
+            get(admin::list_studies).post(manage::create_study),
+        )
+        .route("/api/admin/studies/{study}/open", post(manage::open_study))
+        .route(
+            "/api/admin/studies/{study}/close",
+            post(manage::close_study),
+        )
+        .route(
+            "/api/admin/participants/{participant}/exclude",
+            post(manage::exclude_participant),
+        )
         .route(
             "/api/admin/studies/{study}/analysis",
             get(admin::get_analysis),

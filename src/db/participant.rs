@@ -205,3 +205,17 @@ pub async fn of_study(
         .fetch_all(db)
         .await
 }
+
+/// Flags a participant as excluded from analysis (or not); the data stays.
+pub async fn set_excluded(
+    db: impl SqliteExecutor<'_>,
+    id: i64,
+    excluded: bool,
+) -> sqlx::Result<()> {
+    sqlx::query("update participant set excluded = ? where id = ?")
+        .bind(excluded)
+        .bind(id)
+        .execute(db)
+        .await?;
+    Ok(())
+}

@@ -86,3 +86,13 @@ pub async fn all(db: impl SqliteExecutor<'_>) -> sqlx::Result<Vec<StudyRow>> {
         .fetch_all(db)
         .await
 }
+
+/// Opens or closes a study to new participants.
+pub async fn set_open(db: impl SqliteExecutor<'_>, id: i64, open: bool) -> sqlx::Result<()> {
+    sqlx::query("update study set open = ? where id = ?")
+        .bind(open)
+        .bind(id)
+        .execute(db)
+        .await?;
+    Ok(())
+}

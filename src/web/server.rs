@@ -177,6 +177,7 @@ pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
             seed: opts.seed,
         }),
         admin_token_hash: Arc::new(super::service::sha256_hex(&admin_token)),
+        options: Arc::new(opts.clone()),
     };
     let listener = TcpListener::bind(opts.addr)
         .await
