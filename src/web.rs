@@ -124,6 +124,7 @@ pub fn app(state: AppState) -> Router {
         )
         .route("/admin", get(dashboard::show_dashboard))
         .route("/admin/login", post(dashboard::log_in))
+        .route("/admin/analysis/{study}", get(dashboard::show_analysis))
         .fallback(api::not_found)
         .layer((
             TraceLayer::new_for_http(),

@@ -65,6 +65,10 @@ fn write_private(path: &Path, token: &str) -> std::io::Result<()> {
 ///
 /// A participant's token is just another wrong token here.
 pub fn require_admin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
+    // The dashboard's links carry the login cookie instead of a header.
+    if super::dashboard::logged_in(state, headers) {
+        return Ok(());
+    }
     let token = headers
         .get(axum::http::header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())

@@ -18,6 +18,37 @@ use crate::study::learner::LearnerStatus;
 
 const COOKIE: &str = "rili_admin";
 
+/// The analysis of one study as a page.
+#[derive(Template)]
+#[template(path = "admin_analysis.html")]
+pub struct AnalysisPage {
+    /// The study.
+    pub slug: String,
+    /// The report of `rili analyze`.
+    pub report: String,
+}
+
+/// `GET /admin/analysis/{study}`: the Wilcoxon analysis of a study (bots included when
+/// `?include_bots=true`).
+pub async fn show_analysis(
+    State(state): State<AppState>,
+    axum::extract::Path(slug): axum::extract::Path<String>,
+    axum::extract::Query(q): axum::extract::Query<super::admin::ExportQuery>,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    if !logged_in(&state, &headers) {
+        return Ok(Redirect::to("/admin").into_response());
+    }
+    let s = study::by_slug(&state.pool, &slug)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))?;
+    let mut tx = state.pool.begin().await?;
+    let data = crate::db::export::analysis_data(&mut tx, &s, q.include_bots).await?;
+    tx.rollback().await?;
+    let report = crate::cli::analyze::report(&crate::stats::summary::analyze(&data));
+    Ok(render(&AnalysisPage { slug, report }, StatusCode::OK))
+}
+
 /// The login form.
 #[derive(Template)]
 #[template(path = "admin_login.html")]
@@ -82,7 +113,8 @@ pub struct DashboardPage {
     pub studies: Vec<StudyView>,
 }
 
-fn logged_in(state: &AppState, headers: &HeaderMap) -> bool {
+/// True when the request carries the admin login cookie.
+pub fn logged_in(state: &AppState, headers: &HeaderMap) -> bool {
     let Some(cookies) = headers.get(header::COOKIE).and_then(|v| v.to_str().ok()) else {
         return false;
     };
@@ -200,7 +232,7 @@ pub async fn log_in(State(state): State<AppState>, Form(form): Form<Login>) -> R
         );
     }
     let cookie = format!(
-        "{COOKIE}={}; HttpOnly; SameSite=Strict; Path=/admin",
+        "{COOKIE}={}; HttpOnly; SameSite=Strict; Path=/",
         form.token.trim()
     );
     let mut res = Redirect::to("/admin").into_response();

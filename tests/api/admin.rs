@@ -142,6 +142,35 @@ async fn the_dashboard_needs_a_login_with_the_admin_token() {
         html.contains("Dashboard") && html.contains("<svg") && html.contains(&p.code),
         "{html}"
     );
+    // The dashboard's links work with the cookie alone.
+    let session = cookie.split(';').next().unwrap().to_string();
+    let get = |path: &str| {
+        no_redirects
+            .get(app.url(path))
+            .header("cookie", session.clone())
+            .send()
+    };
+    let res = get("/api/admin/studies/tag/export/participants?include_bots=true")
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    assert!(res.text().await.unwrap().contains(&p.code));
+    let page = get("/admin/analysis/tag")
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains("Analysis of tag") && page.contains("no completed pairs"),
+        "{page}"
+    );
+    let res = no_redirects
+        .get(app.url("/admin/analysis/tag"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 303, "no cookie, back to the login");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
