@@ -103,6 +103,8 @@ pub struct StudyView {
     pub plot_title: String,
     /// An SVG plot of the per-interaction mean measure per method.
     pub plot_svg: String,
+    /// More plots: (title, SVG).
+    pub more_plots: Vec<(String, String)>,
 }
 
 /// The dashboard.
@@ -197,7 +199,9 @@ pub async fn show_dashboard(
             .bind(s.id)
             .fetch_all(&state.pool)
             .await?;
+        let more_plots = more_plots(&state, &s).await?;
         studies.push(StudyView {
+            more_plots,
             plot_svg: line_plot(&points, s.interactions_per_method),
             plot_title: title.to_string(),
             slug: s.slug,
@@ -240,6 +244,143 @@ pub async fn log_in(State(state): State<AppState>, Form(form): Form<Login>) -> R
         res.headers_mut().insert(header::SET_COOKIE, v);
     }
     res
+}
+
+/// Rows of `(label, method, value)` from a query with one bound study id.
+async fn rows(
+    state: &AppState,
+    sql: &'static str,
+    study_id: i64,
+) -> Result<Vec<(String, String, f64)>, ApiError> {
+    Ok(sqlx::query_as(sql)
+        .bind(study_id)
+        .fetch_all(&state.pool)
+        .await?)
+}
+
+/// The per-participant and per-block plots of the spec: Times Caught per participant and the
+/// Upper-half share (tag); Matching Blocks per participant and Block Frequency (blocks).
+async fn more_plots(
+    state: &AppState,
+    s: &study::StudyRow,
+) -> Result<Vec<(String, String)>, ApiError> {
+    let mut out = Vec::new();
+    if s.game == "tag" {
+        let caught = rows(
+            state,
+            "select p.code, i.method, cast(sum(i.caught) as real) from interaction i join participant p \
+             on p.id = i.participant_id where i.study_id = ? and i.practice = 0 group by p.code, i.method order by p.id",
+            s.id,
+        )
+        .await?;
+        out.push((
+            "Times Caught per participant".to_string(),
+            bar_plot(&caught),
+        ));
+        let half = (s.interactions_per_method / 2).to_string();
+        let sql = format!(
+            "select 'last half', method, avg(upper_half) from interaction where study_id = ? and practice = 0 \
+             and idx > {half} group by method"
+        );
+        let upper: Vec<(String, String, f64)> = sqlx::query_as(sqlx::AssertSqlSafe(sql))
+            .bind(s.id)
+            .fetch_all(&state.pool)
+            .await?;
+        out.push((
+            "Upper-half share over the last half of each block".to_string(),
+            bar_plot(&upper),
+        ));
+    } else {
+        let matched = rows(
+            state,
+            "select p.code, i.method, cast(sum(i.matched) as real) from interaction i join participant p \
+             on p.id = i.participant_id where i.study_id = ? and i.practice = 0 group by p.code, i.method order by p.id",
+            s.id,
+        )
+        .await?;
+        out.push((
+            "Matching Blocks per participant".to_string(),
+            bar_plot(&matched),
+        ));
+        let people = rows(
+            state,
+            "select 'block ' || (human_block + 1), method, cast(count(*) as real) from interaction \
+             where study_id = ? and practice = 0 group by human_block, method order by human_block",
+            s.id,
+        )
+        .await?;
+        out.push((
+            "Block Frequency: the participants' picks".to_string(),
+            bar_plot(&people),
+        ));
+        let robots = rows(
+            state,
+            "select 'block ' || (robot_block + 1), method, cast(count(*) as real) from interaction \
+             where study_id = ? and practice = 0 group by robot_block, method order by robot_block",
+            s.id,
+        )
+        .await?;
+        out.push((
+            "Block Frequency: the robots' picks".to_string(),
+            bar_plot(&robots),
+        ));
+    }
+    Ok(out)
+}
+
+/// A small SVG bar chart: per label, a RILI bar and a LILI bar.
+fn bar_plot(rows: &[(String, String, f64)]) -> String {
+    let mut labels: Vec<&str> = Vec::new();
+    for r in rows {
+        if !labels.contains(&r.0.as_str()) {
+            labels.push(&r.0);
+        }
+    }
+    let (w, h, pad) = (560.0, 200.0, 36.0);
+    let max_y = rows.iter().map(|r| r.2).fold(0.0f64, f64::max).max(1e-9) * 1.1;
+    let group = (w - 2.0 * pad) / labels.len().max(1) as f64;
+    let bar = (group * 0.35).min(24.0);
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\">\
+         <line x1=\"{pad}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"#888\"/>\
+         <text x=\"{pad}\" y=\"{t}\" font-size=\"11\">{max_y:.2}</text>",
+        b = h - pad,
+        r = w - pad,
+        t = pad - 6.0
+    );
+    for (i, label) in labels.iter().enumerate() {
+        let x0 = pad + group * i as f64 + group / 2.0 - bar;
+        for (j, (method, color)) in [("rili", "#1f77b4"), ("lili", "#ff7f0e")]
+            .into_iter()
+            .enumerate()
+        {
+            if let Some(r) = rows.iter().find(|r| r.0 == *label && r.1 == method) {
+                let hh = r.2 / max_y * (h - 2.0 * pad);
+                svg.push_str(&format!(
+                    "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{bar:.1}\" height=\"{hh:.1}\" fill=\"{color}\"><title>{} {method}: {:.2}</title></rect>",
+                    x0 + j as f64 * bar,
+                    h - pad - hh,
+                    label,
+                    r.2
+                ));
+            }
+        }
+        if labels.len() <= 20 {
+            svg.push_str(&format!(
+                "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"9\" text-anchor=\"middle\">{}</text>",
+                x0 + bar,
+                h - pad + 12.0,
+                label.chars().take(9).collect::<String>()
+            ));
+        }
+    }
+    svg.push_str(&format!(
+        "<text x=\"{}\" y=\"{pad}\" font-size=\"12\" fill=\"#1f77b4\">RILI</text><text x=\"{}\" y=\"{}\" font-size=\"12\" fill=\"#ff7f0e\">LILI</text></svg>",
+        w - pad - 40.0,
+        w - pad - 40.0,
+        pad + 14.0
+    ));
+    svg
 }
 
 /// A small SVG line plot: one line per method over the interaction index.

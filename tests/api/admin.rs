@@ -142,6 +142,14 @@ async fn the_dashboard_needs_a_login_with_the_admin_token() {
         html.contains("Dashboard") && html.contains("<svg") && html.contains(&p.code),
         "{html}"
     );
+    for plot in [
+        "Times Caught per participant",
+        "Upper-half share",
+        "Matching Blocks per participant",
+        "Block Frequency",
+    ] {
+        assert!(html.contains(plot), "the dashboard plots {plot}");
+    }
     // The dashboard's links work with the cookie alone.
     let session = cookie.split(';').next().unwrap().to_string();
     let get = |path: &str| {

@@ -123,6 +123,14 @@ impl TestApp {
             if state["phase"] != phase {
                 break;
             }
+            // The blocks robots may still be pretraining: wait as a participant would.
+            for _ in 0..600 {
+                if state["waiting"].is_null() {
+                    break;
+                }
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                state = self.state(p).await;
+            }
             let mut body = json!({"block": state["block"], "interaction": state["interaction"]});
             if state["game"] == "tag" {
                 let prev = state["previous_theta"].as_f64();
