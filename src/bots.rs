@@ -23,7 +23,7 @@ use policy::{Memory, Policy};
 /// Misbehaviour on purpose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Fault {
-    /// Re-reads the state every few interactions and carries on from it.
+    /// Re-reads the state every few interactions (`reload_every`) and carries on from it.
     Reload,
     /// Sends every choice twice.
     Resubmit,
@@ -72,6 +72,8 @@ pub struct BotConfig {
     pub faults: Vec<Fault>,
     /// How long to keep retrying while the server is unreachable.
     pub retry_for: Duration,
+    /// With the `reload` fault: re-read the state after every this many interactions.
+    pub reload_every: i64,
 }
 
 /// What one bot did.
@@ -358,7 +360,7 @@ async fn play(
             .and_then(|p| Some([p[0].as_f64()? as f32, p[1].as_f64()? as f32]));
         robot_pick = answer["result"]["robot_block"].as_u64().map(|b| b as usize);
         state = answer["state"].clone();
-        if has(Fault::Reload) && k % 3 == 0 {
+        if has(Fault::Reload) && k % config.reload_every.max(1) == 0 {
             state = client
                 .call(
                     "state",

@@ -4,9 +4,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
 use serde::Serialize;
-use serde_json::{Value, json};
 
 use crate::agents::{AgentConfig, Interaction, Method, Mode};
+use crate::bots::policy::Policy;
+use crate::bots::{BotConfig, Fault};
 use crate::study::Game;
 use crate::web::server::{self, ServerOptions};
 
@@ -44,72 +45,12 @@ pub struct ServeReport {
     pub interactions_per_s: f64,
     /// In-process planning of one RILI interaction (latent + 10 actions), ms.
     pub plan_ms: Latency,
-    /// `GET` of the state, which makes and stores the next plan, ms.
+    /// `GET` of the state after each choice (the plan it shows was made with the choice's answer), ms.
     pub state_ms: Latency,
-    /// `POST` of a choice, which scores and stores the interaction, ms.
+    /// `POST` of a choice, which scores and stores the interaction and makes the next plan, ms.
     pub choice_ms: Latency,
     /// RILI's updates done by the end, and what the schedule asked for.
     pub rili_updates: (u64, u64),
-}
-
-async fn call(client: &reqwest::Client, req: reqwest::RequestBuilder) -> anyhow::Result<Value> {
-    let _ = client;
-    let res = req.send().await?;
-    let status = res.status();
-    let body: Value = res.json().await?;
-    ensure!(status.is_success(), "{status}: {body}");
-    Ok(body)
-}
-
-async fn participant(base: String, interactions: i64) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-    let client = reqwest::Client::new();
-    let v = call(
-        &client,
-        client
-            .post(format!("{base}/api/studies/tag/participants"))
-            .json(&json!({"bot": true})),
-    )
-    .await?;
-    let code = v["participant"].as_str().context("a code")?.to_string();
-    let token = v["token"].as_str().context("a token")?.to_string();
-    let post = |what: &str, body: Value| {
-        client
-            .post(format!("{base}/api/participants/{code}/{what}"))
-            .bearer_auth(&token)
-            .json(&body)
-    };
-    call(&client, post("consent", json!({"agree": true}))).await?;
-    call(&client, post("practice/skip", json!({}))).await?;
-    let (mut state_ms, mut choice_ms) = (Vec::new(), Vec::new());
-    let mut theta = 1.0f64;
-    for block in 1..=2 {
-        for k in 1..=interactions {
-            let t = Instant::now();
-            call(
-                &client,
-                client
-                    .get(format!("{base}/api/participants/{code}"))
-                    .bearer_auth(&token),
-            )
-            .await?;
-            state_ms.push(t.elapsed().as_secs_f64() * 1e3);
-            theta += 0.4;
-            let t = Instant::now();
-            call(
-                &client,
-                post(
-                    "choices",
-                    json!({"block": block, "interaction": k, "theta": theta}),
-                ),
-            )
-            .await?;
-            choice_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        if block == 1 {
-            call(&client, post("continue", json!({}))).await?;
-        }
-    }
-    Ok((state_ms, choice_ms))
 }
 
 /// Times planning in-process, then runs `participants` bots through a fresh tag study.
@@ -163,18 +104,28 @@ pub async fn run(participants: u64, interactions: i64) -> anyhow::Result<ServeRe
     };
     let running = server::start(opts).await?;
     let base = format!("http://{}", running.addr);
-    let started = Instant::now();
-    let tasks: Vec<_> = (0..participants)
-        .map(|_| tokio::spawn(participant(base.clone(), interactions)))
-        .collect();
-    let (mut state_ms, mut choice_ms) = (Vec::new(), Vec::new());
-    for t in tasks {
-        let (s, c) = t.await??;
-        state_ms.extend(s);
-        choice_ms.extend(c);
-    }
-    let wall_s = started.elapsed().as_secs_f64();
-    let stored = choice_ms.len() as u64;
+    // The bots of `rili bots`, all at once, re-reading the state after every choice.
+    let bots = BotConfig {
+        url: base,
+        study: "tag".to_string(),
+        participants,
+        concurrency: participants,
+        policy: Policy::Mixed,
+        seed: 0,
+        think_ms: (0, 0),
+        faults: vec![Fault::Reload],
+        retry_for: Duration::from_secs(30),
+        reload_every: 1,
+    };
+    let (outcomes, mut timings, wall_s) = crate::bots::run(&bots).await?;
+    let failed: Vec<_> = outcomes.iter().filter_map(|o| o.error.clone()).collect();
+    ensure!(failed.is_empty(), "bots failed: {failed:?}");
+    let stored = outcomes
+        .iter()
+        .map(|o| o.acknowledged.len() as u64)
+        .sum::<u64>();
+    let mut take = |e: &str| timings.by_endpoint.remove(e).unwrap_or_default();
+    let (state_ms, choice_ms) = (take("state"), take("choices"));
     let tag = crate::db::study::by_slug(&running.state.pool, "tag")
         .await?
         .context("the tag study")?;

@@ -87,6 +87,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         think_ms: opts.think_ms,
         faults: opts.faults.0.clone(),
         retry_for: Duration::from_secs(opts.retry_s),
+        reload_every: 3,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

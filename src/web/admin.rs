@@ -7,11 +7,9 @@ use axum::Json;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use serde::Serialize;
-use subtle::ConstantTimeEq;
 
 use super::AppState;
 use super::error::ApiError;
-use super::service::sha256_hex;
 use crate::db::{participant, study};
 use crate::study::learner::LearnerStatus;
 
@@ -69,16 +67,9 @@ pub fn require_admin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiErr
     if super::dashboard::logged_in(state, headers) {
         return Ok(());
     }
-    let token = headers
-        .get(axum::http::header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "))
-        .ok_or(ApiError::Unauthorized)?;
-    let given = sha256_hex(token.trim());
-    if bool::from(given.as_bytes().ct_eq(state.admin_token_hash.as_bytes())) {
-        Ok(())
-    } else {
-        Err(ApiError::Unauthorized)
+    match super::service::bearer(headers) {
+        Some(token) if super::service::token_matches(token, &state.admin_token_hash) => Ok(()),
+        _ => Err(ApiError::Unauthorized),
     }
 }
 

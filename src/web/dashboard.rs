@@ -8,11 +8,10 @@ use axum::extract::State;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{Html, IntoResponse, Redirect, Response};
 use serde::Deserialize;
-use subtle::ConstantTimeEq;
 
 use super::AppState;
 use super::error::ApiError;
-use super::service::sha256_hex;
+use super::service::token_matches;
 use crate::db::{participant, study};
 use crate::study::learner::LearnerStatus;
 
@@ -123,13 +122,7 @@ pub fn logged_in(state: &AppState, headers: &HeaderMap) -> bool {
     cookies
         .split(';')
         .filter_map(|c| c.trim().strip_prefix(&format!("{COOKIE}=")))
-        .any(|t| {
-            bool::from(
-                sha256_hex(t)
-                    .as_bytes()
-                    .ct_eq(state.admin_token_hash.as_bytes()),
-            )
-        })
+        .any(|t| token_matches(t, &state.admin_token_hash))
 }
 
 fn render(t: &impl Template, status: StatusCode) -> Response {
@@ -226,8 +219,7 @@ pub struct Login {
 
 /// `POST /admin/login`: sets the cookie when the token is right.
 pub async fn log_in(State(state): State<AppState>, Form(form): Form<Login>) -> Response {
-    let given = sha256_hex(form.token.trim());
-    if !bool::from(given.as_bytes().ct_eq(state.admin_token_hash.as_bytes())) {
+    if !token_matches(&form.token, &state.admin_token_hash) {
         return render(
             &LoginPage {
                 message: Some("That is not the admin token.".into()),

@@ -265,17 +265,24 @@ pub async fn authorize(
     let p = participant::by_code(&state.pool, code)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no participant {code:?}")))?;
-    let token = headers
+    match bearer(headers) {
+        Some(token) if token_matches(token, &p.token_hash) => Ok(p),
+        _ => Err(ApiError::Unauthorized),
+    }
+}
+
+/// The token of an `Authorization: Bearer` header, if the request has one.
+pub fn bearer(headers: &HeaderMap) -> Option<&str> {
+    headers
         .get(axum::http::header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
-        .ok_or(ApiError::Unauthorized)?;
-    let given = sha256_hex(token.trim());
-    if bool::from(given.as_bytes().ct_eq(p.token_hash.as_bytes())) {
-        Ok(p)
-    } else {
-        Err(ApiError::Unauthorized)
-    }
+        .map(str::trim)
+}
+
+/// True when `token` hashes to `hash` (sha256, hex), compared in constant time.
+pub fn token_matches(token: &str, hash: &str) -> bool {
+    bool::from(sha256_hex(token.trim()).as_bytes().ct_eq(hash.as_bytes()))
 }
 
 fn phase_of(p: &ParticipantRow) -> Result<Phase, ApiError> {

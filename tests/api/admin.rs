@@ -202,6 +202,7 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
         think_ms: (0, 0),
         faults: Vec::new(),
         retry_for: std::time::Duration::from_secs(10),
+        reload_every: 3,
     };
     rili::bots::run(&cfg).await.unwrap();
     let get = |path: String, t: Option<String>| {

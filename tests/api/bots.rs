@@ -18,6 +18,7 @@ fn config(app: &TestApp, study: &str, faults: Vec<Fault>) -> BotConfig {
         think_ms: (0, 2),
         faults,
         retry_for: Duration::from_secs(30),
+        reload_every: 3,
     }
 }
 
