@@ -8,3 +8,20 @@ pub mod sim;
 pub mod stats;
 pub mod study;
 pub mod web;
+
+/// Keeps freed memory in the process instead of returning it to the kernel after each
+/// learning step.
+///
+/// One update allocates and frees tensors of about 0.5 MiB hundreds of times; with glibc's
+/// defaults each becomes an `mmap`/`munmap` pair or a trim of the heap, and the page faults
+/// that follow took about a tenth of the update (see the README, Benchmarks). The binary calls
+/// this once at start; memory use stays bounded by the largest working set.
+pub fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator parameters; it is called before any other thread
+    // exists, and glibc ignores values it does not accept (returning 0).
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}

@@ -116,7 +116,14 @@ pub fn normal_vec(n: usize, rng: &mut StdRng) -> Vec<f32> {
 ///
 /// burn 0.22 marks `Device::ndarray()` deprecated in favour of `flex`; the design asks for
 /// ndarray, and the speed issue compares the two on the same bench before any change.
+#[cfg(not(feature = "flex"))]
 #[expect(deprecated)]
 pub fn cpu_device() -> Device {
     Device::ndarray().autodiff()
+}
+
+/// The CPU device every agent runs on (burn's flex backend with autodiff; feature `flex`).
+#[cfg(feature = "flex")]
+pub fn cpu_device() -> Device {
+    Device::flex().autodiff()
 }

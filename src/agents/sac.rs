@@ -30,6 +30,16 @@ impl Actor {
     /// `[batch, obs]`, `[batch, action]` -> (`[batch, action]`, `[batch, 1]`)
     pub fn sample(&self, obs: Tensor<2>, eps: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let (mean, log_std) = self.heads(obs);
+        self.squash(mean, log_std, eps)
+    }
+
+    /// The sample of [`Actor::sample`] from the policy's heads (mean, clamped log-std).
+    fn squash(
+        &self,
+        mean: Tensor<2>,
+        log_std: Tensor<2>,
+        eps: Tensor<2>,
+    ) -> (Tensor<2>, Tensor<2>) {
         let u = mean + log_std.clone().exp() * eps.clone();
         let t = fast_tanh(u);
         let log_normal = eps.powi_scalar(2).mul_scalar(-0.5) - log_std - HALF_LN_TAU;
@@ -183,18 +193,34 @@ impl Sac {
         let (od, ad) = (self.obs_dim, self.action_dim);
         let s = &self.settings;
 
+        // The actor does not change before its own step, so one pass over the batch serves the
+        // TD target and the policy loss: every next observation that is the following row's
+        // observation (all but an interaction's last step) reuses that row's heads, and only
+        // the others go through the actor again, without a graph.
+        let obs = matrix(batch.obs.clone(), n, od, &self.device);
+        let (mean, log_std) = self.actor.heads(obs.clone());
+        let (rows, extra) = next_rows(batch, od);
+        let actor_now = self.actor.valid();
+        let (mut next_mean, mut next_log_std) = (mean.clone().inner(), log_std.clone().inner());
+        if !extra.is_empty() {
+            let k = extra.len() / od;
+            let (m, l) = actor_now.heads(matrix(extra, k, od, &self.inner));
+            next_mean = Tensor::cat(vec![next_mean, m], 0);
+            next_log_std = Tensor::cat(vec![next_log_std, l], 0);
+        }
+        let rows = Tensor::<1, Int>::from_data(TensorData::new(rows, [n]), &self.inner);
+        let next_mean = next_mean.select(0, rows.clone());
+        let next_log_std = next_log_std.select(0, rows);
+
         // TD target without any graph: r + γ (min Q'(s', a') − α log π(a'|s')).
         let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
-        let (a2, log_pi2) = self
-            .actor
-            .valid()
-            .sample(next_obs.clone(), normal(n, ad, rng, &self.inner));
+        let (a2, log_pi2) =
+            actor_now.squash(next_mean, next_log_std, normal(n, ad, rng, &self.inner));
         let (t1, t2) = self.target.forward(next_obs, a2);
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
         let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
 
-        let obs = matrix(batch.obs.clone(), n, od, &self.device);
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
         let (q1, q2) = self.critics.forward(obs.clone(), actions);
         let critic_loss = (q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean();
@@ -205,17 +231,79 @@ impl Sac {
         // Actor through the updated critics, whose weights stay out of this gradient.
         let (a, log_pi) = self
             .actor
-            .sample(obs.clone(), normal(n, ad, rng, &self.device));
+            .squash(mean, log_std, normal(n, ad, rng, &self.device));
         let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
         let actor_loss = (log_pi.mul_scalar(s.alpha) - q1.min_pair(q2)).mean();
         let actor = actor_loss.clone().into_scalar::<f32>();
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
         self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
 
-        let target = std::mem::replace(&mut self.target, self.critics.valid());
-        self.target = polyak(target, &self.critics, s.tau);
+        self.target = polyak(self.target.clone(), &self.critics, s.tau);
         SacLosses { critic, actor }
     }
+}
+
+#[cfg(test)]
+impl Sac {
+    /// The update written plainly (a second actor pass over every next observation), to
+    /// show that the shared pass of [`Sac::update`] computes the same thing.
+    pub(super) fn update_plain(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+        let n = batch.rewards.len();
+        let (od, ad) = (self.obs_dim, self.action_dim);
+        let s = &self.settings;
+        let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
+        let (a2, log_pi2) = self
+            .actor
+            .valid()
+            .sample(next_obs.clone(), normal(n, ad, rng, &self.inner));
+        let (t1, t2) = self.target.forward(next_obs, a2);
+        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
+        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
+        let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
+        let obs = matrix(batch.obs.clone(), n, od, &self.device);
+        let actions = matrix(batch.actions.clone(), n, ad, &self.device);
+        let (q1, q2) = self.critics.forward(obs.clone(), actions);
+        let critic_loss = (q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean();
+        let critic = critic_loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
+        self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
+        let (a, log_pi) = self
+            .actor
+            .sample(obs.clone(), normal(n, ad, rng, &self.device));
+        let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
+        let actor_loss = (log_pi.mul_scalar(s.alpha) - q1.min_pair(q2)).mean();
+        let actor = actor_loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
+        self.target = polyak(self.target.clone(), &self.critics, s.tau);
+        SacLosses { critic, actor }
+    }
+}
+
+/// For each transition, the row of its next observation in `[obs; extra]`, and `extra`: the
+/// next observations that are not the following transition's observation (bit for bit).
+fn next_rows(batch: &Transitions, od: usize) -> (Vec<i64>, Vec<f32>) {
+    let n = batch.rewards.len();
+    fn row(m: &[f32], i: usize, od: usize) -> &[f32] {
+        &m[i * od..(i + 1) * od]
+    }
+    let mut rows = Vec::with_capacity(n);
+    let mut extra = Vec::new();
+    for i in 0..n {
+        let next = row(&batch.next_obs, i, od);
+        let same = i + 1 < n
+            && next
+                .iter()
+                .zip(row(&batch.obs, i + 1, od))
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if same {
+            rows.push((i + 1) as i64);
+        } else {
+            rows.push((n + extra.len() / od) as i64);
+            extra.extend_from_slice(next);
+        }
+    }
+    (rows, extra)
 }
 
 /// Collects a module's parameters, flattened and without autodiff.

@@ -273,3 +273,31 @@ fn sili_rewards_the_partner_for_keeping_its_strategy() {
         "other steps keep their reward"
     );
 }
+
+#[test]
+fn the_shared_actor_pass_computes_the_plain_sac_update() {
+    // Two identical agents and batches: one takes the production update, the other the plain
+    // one with a second actor pass over every next observation. Same losses, same weights.
+    for method in [Method::Rili, Method::Sac, Method::Oracle] {
+        let (a, mut rng) = filled(method, 60);
+        let (mut fast, mut plain) = (a, filled(method, 60).0);
+        let windows = fast.memory.sample(8, &mut rng);
+        let latents = vec![0.25; 2 * windows.len() * fast.latent_dim()];
+        let batch = fast.transitions(&windows, &latents);
+        let (mut r1, mut r2) = (StdRng::seed_from_u64(3), StdRng::seed_from_u64(3));
+        for _ in 0..3 {
+            let l1 = fast.sac.update(&batch, &mut r1);
+            let l2 = plain.sac.update_plain(&batch, &mut r2);
+            assert_eq!(l1, l2, "{method:?}");
+        }
+        for (m1, m2) in [
+            (params(&fast.sac.actor), params(&plain.sac.actor)),
+            (params(&fast.sac.critics), params(&plain.sac.critics)),
+            (params(&fast.sac.target), params(&plain.sac.target)),
+        ] {
+            for (x, y) in m1.iter().flatten().zip(m2.iter().flatten()) {
+                assert_eq!(x.to_bits(), y.to_bits(), "{method:?}: {x} vs {y}");
+            }
+        }
+    }
+}

@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Interleaved A/B runs of `rili bench update` for several builds of rili.
+
+Each round runs every build once per method, in turn, so that a busy spell on this shared
+machine hits all builds alike. Prints a Markdown table of the median over rounds of each
+run's median milliseconds per update, and each build's ratio to the first one.
+
+    python3 benches/ab.py --rounds 5 --iters 100 \\
+        before=/tmp/rili-before after=target/release/rili [ENV=VALUE ...]
+
+A build is `label=path`; `label=path@VAR=value,VAR=value` runs it with extra environment.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+
+
+def run(path, env, method, bench_env, iters):
+    out = subprocess.run(
+        [path, "bench", "update", "--method", method, "--env", bench_env, "--iters", str(iters)],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=env,
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])["ms_per_update"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("builds", nargs="+", help="label=path[@VAR=value,...]")
+    ap.add_argument("--methods", default="rili,lili,sac")
+    ap.add_argument("--env", default="circle")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--iters", type=int, default=100)
+    args = ap.parse_args()
+
+    builds = []
+    for b in args.builds:
+        label, rest = b.split("=", 1)
+        path, _, extra = rest.partition("@")
+        env = dict(os.environ)
+        for kv in filter(None, extra.split(",")):
+            k, v = kv.split("=", 1)
+            env[k] = v
+        builds.append((label, path, env))
+    methods = args.methods.split(",")
+
+    times = {(label, m): [] for label, _, _ in builds for m in methods}
+    for r in range(args.rounds):
+        for m in methods:
+            for label, path, env in builds:
+                t = run(path, env, m, args.env, args.iters)
+                times[(label, m)].append(t)
+                print(f"round {r + 1} {m} {label}: {t:.2f} ms", flush=True)
+
+    base = builds[0][0]
+    print()
+    print("| method | " + " | ".join(label for label, _, _ in builds) + " |")
+    print("|---|" + "---|" * len(builds))
+    for m in methods:
+        b = statistics.median(times[(base, m)])
+        cells = []
+        for label, _, _ in builds:
+            t = statistics.median(times[(label, m)])
+            cells.append(f"{t:.1f} ms" + ("" if label == base else f" ({b / t:.2f}×)"))
+        print(f"| {m} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
