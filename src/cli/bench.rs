@@ -37,11 +37,14 @@ pub enum What {
     /// The study server under load: bots play tag over HTTP while the robots learn.
     Serve {
         /// Simulated participants playing at once.
-        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=256))]
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=1000))]
         participants: u64,
         /// Interactions per robot each participant plays.
         #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(i64).range(1..=5000))]
         interactions: i64,
+        /// Each bot's thinking time before a choice, as A..B milliseconds (0..0: none).
+        #[arg(long, default_value = "0..0", value_parser = super::bots::parse_range)]
+        think_ms: (u64, u64),
     },
 }
 
@@ -75,13 +78,16 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         What::Serve {
             participants,
             interactions,
+            think_ms,
         } => {
             let runtime = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
                 .build()?;
-            serde_json::to_string(
-                &runtime.block_on(super::bench_serve::run(participants, interactions))?,
-            )?
+            serde_json::to_string(&runtime.block_on(super::bench_serve::run(
+                participants,
+                interactions,
+                think_ms,
+            ))?)?
         }
     };
     println!("{json}");

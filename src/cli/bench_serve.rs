@@ -37,6 +37,8 @@ fn latency(mut ms: Vec<f64>) -> Latency {
 pub struct ServeReport {
     /// Participants playing at once.
     pub participants: u64,
+    /// Each bot's thinking time before a choice, milliseconds (from, to).
+    pub think_ms: (u64, u64),
     /// Interactions stored during the run.
     pub interactions_stored: u64,
     /// Wall time of the run, seconds.
@@ -54,7 +56,11 @@ pub struct ServeReport {
 }
 
 /// Times planning in-process, then runs `participants` bots through a fresh tag study.
-pub async fn run(participants: u64, interactions: i64) -> anyhow::Result<ServeReport> {
+pub async fn run(
+    participants: u64,
+    interactions: i64,
+    think_ms: (u64, u64),
+) -> anyhow::Result<ServeReport> {
     let plan_ms = {
         let spec = Game::Tag.env().build(Default::default()).spec().clone();
         let planner = crate::agents::Agent::new(
@@ -112,7 +118,7 @@ pub async fn run(participants: u64, interactions: i64) -> anyhow::Result<ServeRe
         concurrency: participants,
         policy: Policy::Mixed,
         seed: 0,
-        think_ms: (0, 0),
+        think_ms,
         faults: vec![Fault::Reload],
         retry_for: Duration::from_secs(30),
         reload_every: 1,
@@ -138,6 +144,7 @@ pub async fn run(participants: u64, interactions: i64) -> anyhow::Result<ServeRe
     let _ = std::fs::remove_dir_all(&dir);
     Ok(ServeReport {
         participants,
+        think_ms,
         interactions_stored: stored,
         wall_s,
         interactions_per_s: stored as f64 / wall_s,

@@ -57,7 +57,7 @@ fn parse_faults(s: &str) -> Result<Faults, String> {
     Fault::parse_list(s).map(Faults)
 }
 
-fn parse_range(s: &str) -> Result<(u64, u64), String> {
+pub(crate) fn parse_range(s: &str) -> Result<(u64, u64), String> {
     let (a, b) = s
         .split_once("..")
         .ok_or_else(|| format!("{s:?} is not A..B"))?;

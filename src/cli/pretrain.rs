@@ -59,6 +59,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                 bail!("{} exists: the {m} robot of {} is trained already (remove it to pretrain again)", ckpt.display(), s.slug);
             }
         }
+        let started = std::time::Instant::now();
         let bars = MultiProgress::new();
         let style = ProgressStyle::with_template("{prefix:>12} [{elapsed_precise}] {wide_bar} {pos}/{len} ETA {eta}")
             .expect("valid template");
@@ -89,7 +90,12 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             let st = l.status();
             bar.finish_and_clear();
             tokio::task::spawn_blocking(move || l.shutdown()).await?.context("saving the agent")?;
-            println!("{m}: pretrained on {} interactions, {} updates", opts.pretrain_interactions, st.updates);
+            println!(
+                "{m}: pretrained on {} interactions, {} updates, {:.1} min",
+                opts.pretrain_interactions,
+                st.updates,
+                started.elapsed().as_secs_f64() / 60.0
+            );
         }
         Ok(())
     })

@@ -105,6 +105,7 @@ impl Learner {
         let thread = std::thread::Builder::new()
             .name(format!("learner-{}-{}", opts.game, method))
             .spawn(move || {
+                yield_to_requests();
                 if let Err(e) = run(opts, &rx, &worker) {
                     tracing::error!("learner stopped: {e:#}");
                     worker.status.lock().expect("status lock").error = Some(format!("{e:#}"));
@@ -322,4 +323,18 @@ fn pretrain(
     save_memory(agent.memory(), &opts.pretraining_memory)
         .context("saving the pretraining memory")?;
     Ok(Some(agent))
+}
+
+/// Lowers the calling thread's scheduling priority (nice 10) so that participants' requests,
+/// which wait on the CPU the learners would otherwise hold whenever they are behind, go first;
+/// learning takes what the requests leave. Linux only (elsewhere a no-op).
+fn yield_to_requests() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority on the calling thread's own id changes only its nice value.
+    unsafe {
+        let tid = libc::gettid();
+        if libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10) != 0 {
+            tracing::warn!("could not lower the learner thread's priority");
+        }
+    }
 }
