@@ -65,6 +65,8 @@ pub struct UpdateReport {
     pub p90_ms: f64,
     /// Threads the backend computes on.
     pub threads: usize,
+    /// burn's CPU backend: ndarray (the default) or flex (feature `flex`).
+    pub backend: &'static str,
     /// Whether this binary was built with optimisations.
     pub release: bool,
 }
@@ -123,8 +125,25 @@ pub fn time_update(method: Method, env: EnvKind, iters: u64) -> anyhow::Result<U
         ms_per_update: at(0.5),
         p10_ms: at(0.1),
         p90_ms: at(0.9),
-        // burn's ndarray backend is built without its rayon feature: one thread.
-        threads: 1,
+        threads: threads(),
+        backend: if cfg!(feature = "flex") {
+            "flex"
+        } else {
+            "ndarray"
+        },
         release: !cfg!(debug_assertions),
     })
+}
+
+/// Threads the backend's matrix products use: one, unless built with the `threads` feature
+/// (rayon: `RAYON_NUM_THREADS`, else every core).
+fn threads() -> usize {
+    if !cfg!(feature = "threads") {
+        return 1;
+    }
+    std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }

@@ -1,5 +1,6 @@
 //! End-to-end tests of the `rili` command line, running the real binary.
 
+mod bench;
 mod crash;
 mod helpers;
 mod learning;
