@@ -8,7 +8,8 @@ run's median milliseconds per update, and each build's ratio to the first one.
     python3 benches/ab.py --rounds 5 --iters 100 \\
         before=/tmp/rili-before after=target/release/rili [ENV=VALUE ...]
 
-A build is `label=path`; `label=path@VAR=value,VAR=value` runs it with extra environment.
+A build is `label=path`; `label=path@VAR=value,--flag=value` runs it with extra environment
+variables and extra `bench update` arguments.
 """
 
 import argparse
@@ -18,9 +19,10 @@ import statistics
 import subprocess
 
 
-def run(path, env, method, bench_env, iters):
+def run(path, env, args, method, bench_env, iters):
     out = subprocess.run(
-        [path, "bench", "update", "--method", method, "--env", bench_env, "--iters", str(iters)],
+        [path, "bench", "update", "--method", method, "--env", bench_env, "--iters", str(iters)]
+        + args,
         check=True,
         capture_output=True,
         text=True,
@@ -42,29 +44,32 @@ def main():
     for b in args.builds:
         label, rest = b.split("=", 1)
         path, _, extra = rest.partition("@")
-        env = dict(os.environ)
+        env, flags = dict(os.environ), []
         for kv in filter(None, extra.split(",")):
+            if kv.startswith("--"):
+                flags.append(kv)
+                continue
             k, v = kv.split("=", 1)
             env[k] = v
-        builds.append((label, path, env))
+        builds.append((label, path, env, flags))
     methods = args.methods.split(",")
 
-    times = {(label, m): [] for label, _, _ in builds for m in methods}
+    times = {(label, m): [] for label, *_ in builds for m in methods}
     for r in range(args.rounds):
         for m in methods:
-            for label, path, env in builds:
-                t = run(path, env, m, args.env, args.iters)
+            for label, path, env, extra_args in builds:
+                t = run(path, env, extra_args, m, args.env, args.iters)
                 times[(label, m)].append(t)
                 print(f"round {r + 1} {m} {label}: {t:.2f} ms", flush=True)
 
     base = builds[0][0]
     print()
-    print("| method | " + " | ".join(label for label, _, _ in builds) + " |")
+    print("| method | " + " | ".join(label for label, *_ in builds) + " |")
     print("|---|" + "---|" * len(builds))
     for m in methods:
         b = statistics.median(times[(base, m)])
         cells = []
-        for label, _, _ in builds:
+        for label, *_ in builds:
             t = statistics.median(times[(label, m)])
             cells.append(f"{t:.1f} ms" + ("" if label == base else f" ({b / t:.2f}×)"))
         print(f"| {m} | " + " | ".join(cells) + " |")

@@ -65,3 +65,13 @@ pub fn probability(s: &str) -> Result<f64, String> {
         Err(format!("{p} is outside [0, 1]"))
     }
 }
+
+/// Threads one learning agent may use (1 or 2): the default is 2 when the machine has a
+/// spare core. See [`crate::agents::sac::set_parallel`].
+pub fn default_threads() -> u8 {
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2 {
+        2
+    } else {
+        1
+    }
+}

@@ -216,16 +216,13 @@ impl Sac {
         let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
         let (a2, log_pi2) =
             actor_now.squash(next_mean, next_log_std, normal(n, ad, rng, &self.inner));
-        let (t1, t2) = self.target.forward(next_obs, a2);
+        let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
         let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
 
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
-        let (q1, q2) = self.critics.forward(obs.clone(), actions);
-        let critic_loss = (q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean();
-        let critic = critic_loss.clone().into_scalar::<f32>();
-        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
+        let (critic, grads) = self.critic_grads(Tensor::cat(vec![obs.clone(), actions], 1), y);
         self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
 
         // Actor through the updated critics, whose weights stay out of this gradient.
@@ -241,6 +238,82 @@ impl Sac {
         self.target = polyak(self.target.clone(), &self.critics, s.tau);
         SacLosses { critic, actor }
     }
+}
+
+impl Sac {
+    /// Both target critics' values of `x` (no graph), side by side with [`parallel`] on.
+    fn target_values(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let (q1, q2) = (&self.target.q1, &self.target.q2);
+        if parallel() {
+            std::thread::scope(|scope| {
+                let x2 = x.clone();
+                let second = scope.spawn(move || q2.forward(x2));
+                let first = q1.forward(x);
+                (first, second.join().expect("the second critic's thread"))
+            })
+        } else {
+            (q1.forward(x.clone()), q2.forward(x))
+        }
+    }
+
+    /// The critics' loss `Σ_j mean((Q_j(x) − y)²)` and its gradients.
+    ///
+    /// The two critics' terms share no parameter, so with [`parallel`] on, the second one's
+    /// forward and backward run on a second thread; the gradients are the same either way.
+    fn critic_grads(&self, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
+        let term = |q: &Mlp, x: Tensor<2>, y: Tensor<2>| {
+            let loss = (q.forward(x) - y).powi_scalar(2).mean();
+            let value = loss.clone().into_scalar::<f32>();
+            (value, GradientsParams::from_grads(loss.backward(), q))
+        };
+        let (q1, q2) = (&self.critics.q1, &self.critics.q2);
+        let ((l1, mut g1), (l2, g2)) = if parallel() {
+            std::thread::scope(|scope| {
+                let (x2, y2) = (x.clone(), y.clone());
+                let second = scope.spawn(move || term(q2, x2, y2));
+                let first = term(q1, x, y);
+                (first, second.join().expect("the second critic's thread"))
+            })
+        } else {
+            (term(q1, x.clone(), y.clone()), term(q2, x, y))
+        };
+        let mut merge = MergeGrads {
+            from: g2,
+            into: &mut g1,
+        };
+        q2.visit(&mut merge);
+        (l1 + l2, g1)
+    }
+}
+
+/// Moves the gradients of one module's parameters from one set into another.
+struct MergeGrads<'a> {
+    from: GradientsParams,
+    into: &'a mut GradientsParams,
+}
+
+impl ModuleVisitor for MergeGrads<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(g) = self.from.remove::<D>(param.id) {
+            self.into.register(param.id, g);
+        }
+    }
+}
+
+static PARALLEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Lets each SAC update use a second thread for the second critic (off by default).
+///
+/// Worth it when one agent learns alone on a machine with a spare core (`rili simulate`,
+/// `rili bench update`); the study server leaves it off, as its two robots already learn on
+/// one core each.
+pub fn set_parallel(on: bool) {
+    PARALLEL.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether SAC updates use a second thread; see [`set_parallel`].
+pub fn parallel() -> bool {
+    PARALLEL.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 #[cfg(test)]

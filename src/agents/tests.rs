@@ -301,3 +301,28 @@ fn the_shared_actor_pass_computes_the_plain_sac_update() {
         }
     }
 }
+
+#[test]
+fn the_second_critic_on_its_own_thread_gives_the_same_update() {
+    let (mut one, rng) = filled(Method::Rili, 60);
+    let mut two = filled(Method::Rili, 60).0;
+    let (mut r1, mut r2) = (rng.clone(), rng);
+    for _ in 0..3 {
+        super::sac::set_parallel(false);
+        let l1 = one.update(&mut r1);
+        super::sac::set_parallel(true);
+        let l2 = two.update(&mut r2);
+        super::sac::set_parallel(false);
+        assert_eq!(l1, l2);
+    }
+    for (m1, m2) in [
+        (params(&one.sac.actor), params(&two.sac.actor)),
+        (params(&one.sac.critics), params(&two.sac.critics)),
+        (params(&one.sac.target), params(&two.sac.target)),
+        (rili_params(&one), rili_params(&two)),
+    ] {
+        for (x, y) in m1.iter().flatten().zip(m2.iter().flatten()) {
+            assert_eq!(x.to_bits(), y.to_bits(), "{x} vs {y}");
+        }
+    }
+}

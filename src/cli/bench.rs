@@ -33,6 +33,10 @@ pub enum What {
         /// Timed updates (after 10 untimed warm-up updates); at least 1.
         #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
         iters: u64,
+        /// Threads the update may use: 1, or 2 (the two critics side by side). Default: 2 when
+        /// the machine has two cores or more.
+        #[arg(long, default_value_t = super::default_threads(), value_parser = clap::value_parser!(u8).range(1..=2))]
+        threads: u8,
     },
     /// The study server under load: bots play tag over HTTP while the robots learn.
     Serve {
@@ -74,7 +78,13 @@ pub struct UpdateReport {
 /// Runs the benchmark and prints its JSON report.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
     let json = match opts.what {
-        What::Update { method, env, iters } => {
+        What::Update {
+            method,
+            env,
+            iters,
+            threads,
+        } => {
+            crate::agents::sac::set_parallel(threads == 2);
             serde_json::to_string(&time_update(method, env, iters)?)?
         }
         What::Serve {
@@ -135,15 +145,18 @@ pub fn time_update(method: Method, env: EnvKind, iters: u64) -> anyhow::Result<U
     })
 }
 
-/// Threads the backend's matrix products use: one, unless built with the `threads` feature
-/// (rayon: `RAYON_NUM_THREADS`, else every core).
+/// Threads an update uses: two with the critics side by side, times what the backend's matrix
+/// products use (one, unless built with the `threads` feature: rayon's `RAYON_NUM_THREADS`,
+/// else every core).
 fn threads() -> usize {
+    let critics = if crate::agents::sac::parallel() { 2 } else { 1 };
     if !cfg!(feature = "threads") {
-        return 1;
+        return critics;
     }
-    std::env::var("RAYON_NUM_THREADS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    critics
+        * std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .filter(|&n| n > 0)
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }

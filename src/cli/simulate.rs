@@ -44,6 +44,10 @@ pub struct Opts {
     /// Learning methods: a JSON file of agent hyper-parameters (any subset of `AgentConfig`).
     #[arg(long)]
     pub agent_config: Option<PathBuf>,
+    /// Threads the learning update may use: 1, or 2 (the two critics side by side; the same
+    /// results). Default: 2 when the machine has two cores or more.
+    #[arg(long, default_value_t = super::default_threads(), value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: u8,
 }
 
 /// The agent file inside a `--save` directory.
@@ -53,6 +57,7 @@ pub const MEMORY_FILE: &str = "memory.bin";
 
 /// Runs the simulation and prints the summary JSON as the last line.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
+    crate::agents::sac::set_parallel(opts.threads == 2);
     let csv_path = opts.out.join("interactions.csv");
     let mut csv = create(&opts.out, &csv_path)?;
     let config = EnvConfig {

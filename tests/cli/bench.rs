@@ -4,8 +4,23 @@ use super::helpers::{last_json, rili_err, rili_ok};
 
 #[test]
 fn bench_update_reports_its_timing_backend_and_threads() {
-    let out = rili_ok(&["bench", "update", "--method", "sac", "--iters", "3"]);
-    let report = last_json(&out);
+    for threads in [1, 2] {
+        let t = threads.to_string();
+        let out = rili_ok(&[
+            "bench",
+            "update",
+            "--method",
+            "sac",
+            "--iters",
+            "3",
+            "--threads",
+            &t,
+        ]);
+        check_report(&last_json(&out), threads);
+    }
+}
+
+fn check_report(report: &serde_json::Value, threads: u64) {
     assert_eq!(report["method"], "sac");
     assert_eq!(report["env"], "circle");
     assert_eq!(report["iters"], 3);
@@ -22,16 +37,17 @@ fn bench_update_reports_its_timing_backend_and_threads() {
     };
     assert_eq!(report["backend"], backend);
     if !cfg!(feature = "threads") {
-        assert_eq!(report["threads"], 1);
+        assert_eq!(report["threads"], threads);
     }
 }
 
 #[test]
 fn bench_refuses_bad_sizes_and_names_the_flag() {
-    // No timed update, no bots, more bots than the bench allows, an unreadable thinking time.
+    // No timed update, an unknown method, three threads, no bots, more bots than the bench allows, an unreadable thinking time.
     for (args, flag) in [
         (&["bench", "update", "--iters", "0"][..], "--iters"),
         (&["bench", "update", "--method", "dqn"][..], "--method"),
+        (&["bench", "update", "--threads", "3"][..], "--threads"),
         (
             &["bench", "serve", "--participants", "0"][..],
             "--participants",

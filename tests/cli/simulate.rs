@@ -179,6 +179,28 @@ fn a_switch_probability_outside_zero_to_one_is_refused_by_name() {
 }
 
 #[test]
+fn a_thread_count_other_than_one_or_two_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for bad in ["0", "3", "many"] {
+        let err = rili_err(&[
+            "simulate",
+            "--env",
+            "circle",
+            "--method",
+            "sac",
+            "--interactions",
+            "5",
+            "--threads",
+            bad,
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(err.contains("--threads"), "{bad}: {err}");
+        assert!(!dir.path().join("interactions.csv").exists());
+    }
+}
+
+#[test]
 fn an_unwritable_output_directory_is_refused_by_name_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
     // A directory cannot be made below a plain file.
