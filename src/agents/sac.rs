@@ -238,9 +238,7 @@ impl Sac {
         self.target = polyak(self.target.clone(), &self.critics, s.tau);
         SacLosses { critic, actor }
     }
-}
 
-impl Sac {
     /// Both target critics' values of `x` (no graph), side by side with [`parallel`] on.
     fn target_values(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let (q1, q2) = (&self.target.q1, &self.target.q2);
