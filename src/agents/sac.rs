@@ -229,14 +229,21 @@ impl Sac {
         let (a, log_pi) = self
             .actor
             .squash(mean, log_std, normal(n, ad, rng, &self.device));
+        let actor = self.actor_step(obs, a, log_pi);
+        SacLosses { critic, actor }
+    }
+
+    /// The actor's step on `α·log π − min Q(s, a)` through the (updated) critics, whose weights
+    /// stay out of the gradient, then the target update. Returns the actor's loss.
+    fn actor_step(&mut self, obs: Tensor<2>, a: Tensor<2>, log_pi: Tensor<2>) -> f32 {
+        let s = &self.settings;
         let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
         let actor_loss = (log_pi.mul_scalar(s.alpha) - q1.min_pair(q2)).mean();
         let actor = actor_loss.clone().into_scalar::<f32>();
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
         self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
-
         self.target = polyak(self.target.clone(), &self.critics, s.tau);
-        SacLosses { critic, actor }
+        actor
     }
 
     /// Both target critics' values of `x` (no graph), side by side with [`parallel`] on.
@@ -341,12 +348,7 @@ impl Sac {
         let (a, log_pi) = self
             .actor
             .sample(obs.clone(), normal(n, ad, rng, &self.device));
-        let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
-        let actor_loss = (log_pi.mul_scalar(s.alpha) - q1.min_pair(q2)).mean();
-        let actor = actor_loss.clone().into_scalar::<f32>();
-        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
-        self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
-        self.target = polyak(self.target.clone(), &self.critics, s.tau);
+        let actor = self.actor_step(obs, a, log_pi);
         SacLosses { critic, actor }
     }
 }
