@@ -12,9 +12,9 @@ pub mod web;
 /// Keeps freed memory in the process instead of returning it to the kernel after each
 /// learning step.
 ///
-/// One update allocates and frees tensors of about 0.5 MiB hundreds of times; with glibc's
-/// defaults each becomes an `mmap`/`munmap` pair or a trim of the heap, and the page faults
-/// that follow took about a tenth of the update (see the README, Benchmarks). The binary calls
+/// One update allocates and frees many tensors of about 0.5 MiB; with glibc's defaults these
+/// go back to the kernel (`munmap`, or a trim of the heap) and return as fresh pages, and the
+/// page faults took 7% of an update (see the README, Benchmarks). The binary calls
 /// this once at start; memory use stays bounded by the largest working set.
 pub fn tune_allocator() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
