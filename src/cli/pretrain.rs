@@ -67,11 +67,10 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         for m in [Method::Rili, Method::Lili] {
             let bar = bars.add(ProgressBar::new(opts.pretrain_interactions).with_style(style.clone()));
             bar.set_prefix(format!("robot {}", if m == Method::Rili { 'A' } else { 'B' }));
-            learners.push((server::start_learner(&pool, &server_opts, &s, m).await?, bar, m));
+            learners.push((server::start_learner(&pool, &server_opts, &s, m).await?, bar, m, None));
         }
         loop {
-            let mut all = true;
-            for (l, bar, m) in &learners {
+            for (l, bar, m, finished) in &mut learners {
                 let st = l.status();
                 if let Some(e) = st.error {
                     bail!("pretraining the {m} robot failed: {e}");
@@ -79,22 +78,26 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                 if let Some((done, _)) = st.pretraining {
                     bar.set_position(done);
                 }
-                all &= st.ready;
+                // Done once ready and caught up with the updates scheduled for the last
+                // interactions, so that the checkpoint holds the whole schedule.
+                if st.ready && st.updates >= st.target_updates && finished.is_none() {
+                    *finished = Some(started.elapsed());
+                }
             }
-            if all {
+            if learners.iter().all(|(.., finished)| finished.is_some()) {
                 break;
             }
             tokio::time::sleep(Duration::from_millis(250)).await;
         }
-        for (l, bar, m) in learners {
-            let st = l.status();
+        for (l, bar, m, finished) in learners {
             bar.finish_and_clear();
+            let handle = l.clone();
             tokio::task::spawn_blocking(move || l.shutdown()).await?.context("saving the agent")?;
             println!(
                 "{m}: pretrained on {} interactions, {} updates, {:.1} min",
                 opts.pretrain_interactions,
-                st.updates,
-                started.elapsed().as_secs_f64() / 60.0
+                handle.status().updates,
+                finished.unwrap_or_default().as_secs_f64() / 60.0
             );
         }
         Ok(())

@@ -1,6 +1,7 @@
-//! `rili serve` and `rili pretrain`: bad arguments are refused by name, quickly.
+//! `rili serve` and `rili pretrain`: bad arguments are refused by name, quickly; a small
+//! pretraining saves both robots with their whole schedule.
 
-use crate::helpers::rili_err;
+use crate::helpers::{rili_err, rili_ok};
 
 #[test]
 fn serve_refuses_an_address_it_cannot_read() {
@@ -104,5 +105,40 @@ fn serve_prints_its_urls_and_a_new_admin_token_once() {
     assert!(
         !again.iter().any(|l| l.contains("admin token")),
         "printed once only: {again:?}"
+    );
+}
+
+#[test]
+fn pretrain_saves_both_robots_with_every_scheduled_update() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().to_str().unwrap();
+    // 60 interactions: 10 updates for each stored beyond the 50th, spec-size networks.
+    let out = rili_ok(&[
+        "pretrain",
+        "--data-dir",
+        data,
+        "--pretrain-interactions",
+        "60",
+    ]);
+    for m in ["rili", "lili"] {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(&format!("{m}:")))
+            .unwrap_or_else(|| panic!("no line for {m} in {out:?}"));
+        assert!(line.contains("60 interactions, 100 updates"), "{line}");
+        assert!(line.ends_with(" min"), "{line}");
+        assert!(dir.path().join(format!("agents/blocks-{m}.ckpt")).exists());
+    }
+    // Pretraining again would throw the trained robots away: refused, naming the file.
+    let err = rili_err(&[
+        "pretrain",
+        "--data-dir",
+        data,
+        "--pretrain-interactions",
+        "60",
+    ]);
+    assert!(
+        err.contains("blocks-rili.ckpt") && err.contains("trained already"),
+        "{err}"
     );
 }
