@@ -39,7 +39,7 @@ fn serve(port: u16, data: &std::path::Path) -> Killed {
         ])
         .args([
             "--tag-interactions",
-            "40",
+            "100",
             "--practice-interactions",
             "0",
             "--pretrain-interactions",
@@ -65,7 +65,7 @@ fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_
     let dir = tempfile::tempdir().unwrap();
     let port = free_port();
     let mut server = serve(port, dir.path());
-    let bots = Command::new(env!("CARGO_BIN_EXE_rili"))
+    let mut bots = Command::new(env!("CARGO_BIN_EXE_rili"))
         .args([
             "bots",
             "--url",
@@ -79,7 +79,7 @@ fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_
             "--concurrency",
             "4",
             "--think-ms",
-            "5..15",
+            "10..30",
             "--retry-s",
             "90",
             "--json",
@@ -107,6 +107,12 @@ fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_
     assert!(
         saved > 0,
         "the RILI robot learned and saved a checkpoint before the crash"
+    );
+    // The learners yield to requests (nice 10), so their first checkpoint can come late; the
+    // crash only means something while the bots are still playing.
+    assert!(
+        bots.try_wait().unwrap().is_none(),
+        "the bots had finished before the server was killed"
     );
     server.0.kill().unwrap(); // SIGKILL: no graceful shutdown, no final save
     server.0.wait().unwrap();
@@ -144,7 +150,7 @@ fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_
     );
     let report: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
     assert_eq!(report["participants_finished"], 4, "{report}");
-    assert_eq!(report["interactions_acknowledged"], 4 * 80);
+    assert_eq!(report["interactions_acknowledged"], 4 * 200);
     assert_eq!(report["verified"], true, "{report}");
     assert!(
         report["errors_by_status"]["unreachable"]
