@@ -5,6 +5,7 @@ pub mod interaction;
 pub mod participant;
 pub mod plan;
 pub mod study;
+pub mod writer;
 
 use std::path::Path;
 use std::time::Duration;
@@ -17,20 +18,23 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, S
 /// The migrations of `migrations/`, embedded in the binary.
 pub static MIGRATOR: Migrator = sqlx::migrate!();
 
-/// Opens (creating if needed) the SQLite file at `path` in WAL mode with foreign keys on, and
-/// runs the migrations.
-pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
-    let options = SqliteConnectOptions::new()
+fn options(path: &Path) -> SqliteConnectOptions {
+    SqliteConnectOptions::new()
         .filename(path)
         .create_if_missing(true)
         .journal_mode(SqliteJournalMode::Wal)
         // NORMAL in WAL mode loses nothing when the process dies, only on power loss.
         .synchronous(SqliteSynchronous::Normal)
         .foreign_keys(true)
-        .busy_timeout(Duration::from_secs(10));
+        .busy_timeout(Duration::from_secs(10))
+}
+
+/// Opens (creating if needed) the SQLite file at `path` in WAL mode with foreign keys on, and
+/// runs the migrations.
+pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
     let pool = SqlitePoolOptions::new()
         .max_connections(4)
-        .connect_with(options)
+        .connect_with(options(path))
         .await
         .with_context(|| format!("opening the database {}", path.display()))?;
     MIGRATOR
@@ -38,6 +42,23 @@ pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
         .await
         .with_context(|| format!("migrating the database {}", path.display()))?;
     Ok(pool)
+}
+
+/// Checkpoints the write-ahead log every `every` on a connection of `pool` (not the writer's),
+/// without blocking writers (`PASSIVE`), until the pool closes.
+pub async fn checkpoints(pool: SqlitePool, every: Duration) {
+    let mut tick = tokio::time::interval(every);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    while !pool.is_closed() {
+        tick.tick().await;
+        if let Err(e) = sqlx::query("pragma wal_checkpoint(passive)")
+            .execute(&pool)
+            .await
+            && !pool.is_closed()
+        {
+            tracing::warn!("checkpointing the database: {e}");
+        }
+    }
 }
 
 /// A write transaction that takes SQLite's write lock at once (`begin immediate`).
@@ -48,6 +69,13 @@ pub async fn begin_write(
     pool: &SqlitePool,
 ) -> sqlx::Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
     pool.begin_with("begin immediate").await
+}
+
+/// [`begin_write`] on one connection (the [`writer::Writer`]'s).
+pub async fn begin_write_on(
+    conn: &mut sqlx::SqliteConnection,
+) -> sqlx::Result<sqlx::Transaction<'_, sqlx::Sqlite>> {
+    sqlx::Connection::begin_with(conn, "begin immediate").await
 }
 
 /// Milliseconds since the Unix epoch.

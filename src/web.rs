@@ -23,6 +23,7 @@ use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
 use crate::agents::Method;
+use crate::db::study::StudyRow;
 use crate::study::learner::Learner;
 
 /// The largest request body accepted (the API's bodies are tiny).
@@ -49,8 +50,13 @@ pub struct StudyAgents {
 /// Everything a handler needs; cheap to clone.
 #[derive(Clone)]
 pub struct AppState {
-    /// The database.
+    /// The database, for reads (and the experimenter's rare writes).
     pub pool: SqlitePool,
+    /// The participants' writes, which queue for one connection.
+    pub writer: crate::db::writer::Writer,
+    /// The studies by id, as the participant flow reads them (filled on first use; a study's
+    /// settings do not change once made, only whether it is open, which is read afresh).
+    pub studies: Arc<RwLock<HashMap<i64, Arc<StudyRow>>>>,
     /// The robots of each study, by study id.
     pub agents: Arc<RwLock<HashMap<i64, StudyAgents>>>,
     /// Settings.
@@ -62,6 +68,19 @@ pub struct AppState {
 }
 
 impl AppState {
+    /// The study `id` (cached after the first read).
+    pub async fn study(&self, id: i64) -> sqlx::Result<Arc<StudyRow>> {
+        if let Some(s) = self.studies.read().expect("studies lock").get(&id) {
+            return Ok(s.clone());
+        }
+        let s = Arc::new(crate::db::study::by_id(&self.pool, id).await?);
+        self.studies
+            .write()
+            .expect("studies lock")
+            .insert(id, s.clone());
+        Ok(s)
+    }
+
     /// The learner of `method` in the study `study_id`.
     pub fn learner(&self, study_id: i64, method: Method) -> Option<Learner> {
         let agents = self.agents.read().expect("agents lock");

@@ -13,6 +13,8 @@ use serde_json::Value;
 pub struct Timings {
     /// Milliseconds of every successful call, per endpoint.
     pub by_endpoint: BTreeMap<String, Vec<f64>>,
+    /// When each of those calls was sent, seconds after the client was made (same order).
+    pub sent_s: BTreeMap<String, Vec<f64>>,
     /// Non-2xx answers by status (`"unreachable"` for no answer).
     pub errors: BTreeMap<String, u64>,
 }
@@ -23,6 +25,7 @@ pub struct Client {
     http: reqwest::Client,
     base: String,
     retry_for: Duration,
+    made: Instant,
     timings: Arc<Mutex<Timings>>,
 }
 
@@ -36,6 +39,7 @@ impl Client {
                 .expect("a plain HTTP client builds"),
             base: base.trim_end_matches('/').to_string(),
             retry_for,
+            made: Instant::now(),
             timings: Arc::default(),
         }
     }
@@ -85,13 +89,12 @@ impl Client {
                     let text = res.text().await.unwrap_or_default();
                     if status.is_success() {
                         let ms = started.elapsed().as_secs_f64() * 1e3;
-                        self.timings
-                            .lock()
-                            .expect("timings lock")
-                            .by_endpoint
-                            .entry(endpoint.to_string())
-                            .or_default()
-                            .push(ms);
+                        let sent = started.duration_since(self.made).as_secs_f64();
+                        let mut timings = self.timings.lock().expect("timings lock");
+                        let key = endpoint.to_string();
+                        timings.by_endpoint.entry(key.clone()).or_default().push(ms);
+                        timings.sent_s.entry(key).or_default().push(sent);
+                        drop(timings);
                         return serde_json::from_str(&text)
                             .with_context(|| format!("{endpoint}: the answer is not JSON"));
                     }

@@ -49,6 +49,10 @@ pub enum What {
         /// Each bot's thinking time before a choice, as A..B milliseconds (0..0: none).
         #[arg(long, default_value = "0..0", value_parser = super::bots::parse_range)]
         think_ms: (u64, u64),
+        /// Also re-read the state with a `GET` after every choice (a page does not: the
+        /// choice's answer holds the next state), doubling the requests.
+        #[arg(long)]
+        reload: bool,
     },
 }
 
@@ -91,6 +95,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             participants,
             interactions,
             think_ms,
+            reload,
         } => {
             let runtime = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
@@ -99,6 +104,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                 participants,
                 interactions,
                 think_ms,
+                reload,
             ))?)?
         }
     };

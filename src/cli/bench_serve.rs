@@ -39,6 +39,8 @@ pub struct ServeReport {
     pub participants: u64,
     /// Each bot's thinking time before a choice, milliseconds (from, to).
     pub think_ms: (u64, u64),
+    /// Whether each bot re-read its state after every choice.
+    pub reload: bool,
     /// Interactions stored during the run.
     pub interactions_stored: u64,
     /// Wall time of the run, seconds.
@@ -47,10 +49,14 @@ pub struct ServeReport {
     pub interactions_per_s: f64,
     /// In-process planning of one RILI interaction (latent + 10 actions), ms.
     pub plan_ms: Latency,
-    /// `GET` of the state after each choice (the plan it shows was made with the choice's answer), ms.
-    pub state_ms: Latency,
+    /// `GET` of the state after each choice (with `--reload`; the plan it shows was made with
+    /// the choice's answer), ms; `None` without.
+    pub state_ms: Option<Latency>,
     /// `POST` of a choice, which scores and stores the interaction and makes the next plan, ms.
     pub choice_ms: Latency,
+    /// The same, of the choices sent once every bot had entered (without the start, when all
+    /// bots arrive in the same instant), and how many those were.
+    pub choice_ms_all_playing: (Latency, usize),
     /// RILI's updates done by the end, and what the schedule asked for.
     pub rili_updates: (u64, u64),
 }
@@ -60,6 +66,7 @@ pub async fn run(
     participants: u64,
     interactions: i64,
     think_ms: (u64, u64),
+    reload: bool,
 ) -> anyhow::Result<ServeReport> {
     let plan_ms = {
         let spec = Game::Tag.env().build(Default::default()).spec().clone();
@@ -110,7 +117,7 @@ pub async fn run(
     };
     let running = server::start(opts).await?;
     let base = format!("http://{}", running.addr);
-    // The bots of `rili bots`, all at once, re-reading the state after every choice.
+    // The bots of `rili bots`, all at once, re-reading the state after every choice if asked.
     let bots = BotConfig {
         url: base,
         study: "tag".to_string(),
@@ -119,7 +126,11 @@ pub async fn run(
         policy: Policy::Mixed,
         seed: 0,
         think_ms,
-        faults: vec![Fault::Reload],
+        faults: if reload {
+            vec![Fault::Reload]
+        } else {
+            Vec::new()
+        },
         retry_for: Duration::from_secs(30),
         reload_every: 1,
     };
@@ -130,6 +141,19 @@ pub async fn run(
         .iter()
         .map(|o| o.acknowledged.len() as u64)
         .sum::<u64>();
+    // The last bot is in once its entry has been answered.
+    let all_in = timings.by_endpoint["enter"]
+        .iter()
+        .zip(&timings.sent_s["enter"])
+        .map(|(ms, sent)| sent + ms / 1e3)
+        .fold(0.0, f64::max);
+    let playing: Vec<f64> = timings.by_endpoint["choices"]
+        .iter()
+        .zip(&timings.sent_s["choices"])
+        .filter(|&(_, &sent)| sent >= all_in)
+        .map(|(ms, _)| *ms)
+        .collect();
+    let n_playing = playing.len();
     let mut take = |e: &str| timings.by_endpoint.remove(e).unwrap_or_default();
     let (state_ms, choice_ms) = (take("state"), take("choices"));
     let tag = crate::db::study::by_slug(&running.state.pool, "tag")
@@ -145,12 +169,14 @@ pub async fn run(
     Ok(ServeReport {
         participants,
         think_ms,
+        reload,
         interactions_stored: stored,
         wall_s,
         interactions_per_s: stored as f64 / wall_s,
         plan_ms,
-        state_ms: latency(state_ms),
+        state_ms: reload.then(|| latency(state_ms)),
         choice_ms: latency(choice_ms),
+        choice_ms_all_playing: (latency(playing), n_playing),
         rili_updates: (status.updates, status.target_updates),
     })
 }

@@ -101,6 +101,32 @@ pub async fn get(
         .await
 }
 
+/// Where a participant is in a block: interactions finished, and the latest choice.
+#[derive(Clone, Copy, Debug, PartialEq, sqlx::FromRow)]
+pub struct Progress {
+    /// Interactions stored in the block.
+    pub done: i64,
+    /// The choice of the last of them.
+    pub last_choice: Option<f64>,
+}
+
+/// [`Progress`] of a participant in a block, in one query.
+pub async fn progress(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+) -> sqlx::Result<Progress> {
+    sqlx::query_as(
+        "select count(*) as done, (select choice from interaction where participant_id = ?1 \
+         and block = ?2 order by idx desc limit 1) as last_choice \
+         from interaction where participant_id = ?1 and block = ?2",
+    )
+    .bind(participant_id)
+    .bind(block)
+    .fetch_one(db)
+    .await
+}
+
 /// Interactions a participant has finished in a block.
 pub async fn count_in_block(
     db: impl SqliteExecutor<'_>,

@@ -42,9 +42,9 @@ impl PlanRow {
 /// Stores a plan unless one exists for the same interaction (a concurrent request made it
 /// first); either way returns the stored one, so every caller sees the same plan.
 pub async fn insert_or_get(db: &mut sqlx::SqliteConnection, p: &PlanRow) -> sqlx::Result<PlanRow> {
-    sqlx::query(
+    let inserted = sqlx::query_as(
         "insert into plan (participant_id, block, idx, method, states, actions, latent, updates, digest, created_ms) \
-         values (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) on conflict do nothing",
+         values (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) on conflict do nothing returning *",
     )
     .bind(p.participant_id)
     .bind(p.block)
@@ -56,11 +56,14 @@ pub async fn insert_or_get(db: &mut sqlx::SqliteConnection, p: &PlanRow) -> sqlx
     .bind(p.updates)
     .bind(&p.digest)
     .bind(p.created_ms)
-    .execute(&mut *db)
+    .fetch_optional(&mut *db)
     .await?;
-    Ok(get(&mut *db, p.participant_id, p.block, p.idx)
-        .await?
-        .expect("just stored"))
+    match inserted {
+        Some(row) => Ok(row),
+        None => Ok(get(&mut *db, p.participant_id, p.block, p.idx)
+            .await?
+            .expect("the conflicting plan exists")),
+    }
 }
 
 /// The plan of one interaction.

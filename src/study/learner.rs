@@ -325,15 +325,19 @@ fn pretrain(
     Ok(Some(agent))
 }
 
-/// Lowers the calling thread's scheduling priority (nice 10) so that participants' requests,
-/// which wait on the CPU the learners would otherwise hold whenever they are behind, go first;
-/// learning takes what the requests leave. Linux only (elsewhere a no-op).
+/// Lowers the calling thread's scheduling priority so that participants' requests, which wait
+/// on the CPU the learners would otherwise hold whenever they are behind, go first: learning
+/// takes what the requests leave. Linux's `SCHED_IDLE` (runs only when nothing else wants the
+/// core), or nice 19 where that is refused; elsewhere a no-op.
 fn yield_to_requests() {
     #[cfg(target_os = "linux")]
-    // SAFETY: setpriority on the calling thread's own id changes only its nice value.
+    // SAFETY: both calls change only the calling thread's own scheduling.
     unsafe {
         let tid = libc::gettid();
-        if libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10) != 0 {
+        let param = libc::sched_param { sched_priority: 0 };
+        if libc::sched_setscheduler(tid, libc::SCHED_IDLE, &param) != 0
+            && libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19) != 0
+        {
             tracing::warn!("could not lower the learner thread's priority");
         }
     }

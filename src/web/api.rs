@@ -9,6 +9,9 @@ use super::AppState;
 use super::error::{ApiError, ApiJson};
 use super::service::{self, ChoiceRequest, EntryRequest, ResultView, StateView};
 
+/// How stale a participant's `last_seen_ms` may get before a state request refreshes it.
+const TOUCH_EVERY_MS: i64 = 5_000;
+
 /// The answer to entering a study.
 #[derive(Serialize)]
 pub struct Entered {
@@ -56,7 +59,15 @@ pub async fn get_participant(
     headers: HeaderMap,
 ) -> Result<Json<StateView>, ApiError> {
     let p = service::authorize(&state, &code, &headers).await?;
-    crate::db::participant::touch(&state.pool, p.id, crate::db::now_ms()).await?;
+    // Seen again: noted at most every few seconds, which is all the dashboard needs.
+    let now = crate::db::now_ms();
+    if now - p.last_seen_ms >= TOUCH_EVERY_MS {
+        let id = p.id;
+        state
+            .writer
+            .run(move |c| Box::pin(async move { crate::db::participant::touch(c, id, now).await }))
+            .await?;
+    }
     Ok(Json(service::view(&state, &p).await?))
 }
 
@@ -119,13 +130,10 @@ pub async fn submit_choice(
     ApiJson(body): ApiJson<ChoiceRequest>,
 ) -> Result<Json<Chosen>, ApiError> {
     let p = service::authorize(&state, &code, &headers).await?;
-    let result = service::submit_choice(&state, &p, body).await?;
-    let p = crate::db::participant::by_code(&state.pool, &code)
-        .await?
-        .expect("participants are never deleted");
+    let submitted = service::submit_choice(&state, &p, body).await?;
     Ok(Json(Chosen {
-        result,
-        state: service::view(&state, &p).await?,
+        state: service::view_after(&state, &submitted).await?,
+        result: submitted.result,
     }))
 }
 

@@ -108,6 +108,7 @@ async fn set_open(
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))?;
     study::set_open(&state.pool, s.id, open).await?;
+    state.studies.write().expect("studies lock").remove(&s.id);
     Ok(Json(study::by_id(&state.pool, s.id).await?))
 }
 

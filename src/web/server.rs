@@ -169,8 +169,12 @@ pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
             }
         }
     }
+    let writer = db::writer::Writer::open(&database_path(&opts.data_dir)).await?;
+    tokio::spawn(db::checkpoints(pool.clone(), Duration::from_millis(500)));
     let state = AppState {
         pool,
+        writer,
+        studies: Arc::default(),
         agents: Arc::new(RwLock::new(agents)),
         config: Arc::new(WebConfig {
             max_step: opts.max_step,

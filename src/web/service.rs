@@ -12,7 +12,7 @@ use subtle::ConstantTimeEq;
 use super::AppState;
 use super::error::ApiError;
 use crate::agents::{Mode, Plan};
-use crate::db::interaction::{self, InteractionRow};
+use crate::db::interaction::{self, InteractionRow, Progress};
 use crate::db::now_ms;
 use crate::db::participant::{self, NewParticipant, ParticipantRow};
 use crate::db::plan::{self, PlanRow};
@@ -217,7 +217,7 @@ pub async fn enter(
     if let Some(key) = &key
         && let Some(p) = participant::by_external_key(&state.pool, study.id, key).await?
     {
-        participant::set_token(&state.pool, p.id, &hash).await?;
+        set_token(state, p.id, &hash).await?;
         return Ok((p, token));
     }
     if !study.open {
@@ -234,7 +234,12 @@ pub async fn enter(
         label: req.label,
         is_bot: req.bot,
     };
-    match participant::insert(&state.pool, &new, now_ms()).await {
+    let to_insert = new.clone();
+    let inserted = state
+        .writer
+        .run(move |c| Box::pin(async move { participant::insert(c, &to_insert, now_ms()).await }))
+        .await;
+    match inserted {
         Ok(_) => {}
         // Two first visits with the same id at once: the other one won; join it.
         Err(sqlx::Error::Database(e)) if e.is_unique_violation() && key.is_some() => {
@@ -245,7 +250,7 @@ pub async fn enter(
             )
             .await?
             .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("participant vanished")))?;
-            participant::set_token(&state.pool, p.id, &hash).await?;
+            set_token(state, p.id, &hash).await?;
             return Ok((p, token));
         }
         Err(e) => return Err(e.into()),
@@ -254,6 +259,14 @@ pub async fn enter(
         .await?
         .expect("just inserted");
     Ok((p, token))
+}
+
+async fn set_token(state: &AppState, id: i64, hash: &str) -> sqlx::Result<()> {
+    let hash = hash.to_string();
+    state
+        .writer
+        .run(move |c| Box::pin(async move { participant::set_token(c, id, &hash).await }))
+        .await
 }
 
 /// The participant with this code, if the request carries their token.
@@ -307,7 +320,16 @@ fn block_size(s: &StudyRow, block: u8) -> i64 {
 
 /// The participant's state, making (and storing) the robot's plan of the current interaction.
 pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, ApiError> {
-    let study = study::by_id(&state.pool, p.study_id).await?;
+    view_at(state, p, None).await
+}
+
+/// [`view`], given the participant's progress in the current block when the caller knows it.
+async fn view_at(
+    state: &AppState,
+    p: &ParticipantRow,
+    known: Option<Progress>,
+) -> Result<StateView, ApiError> {
+    let study = state.study(p.study_id).await?;
     let game = game_of(&study)?;
     let phase = phase_of(p)?;
     let mut v = StateView {
@@ -335,16 +357,21 @@ pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, Api
     let Some(block) = phase.block() else {
         return Ok(v);
     };
-    let done = interaction::count_in_block(&state.pool, p.id, block as i64).await?;
-    let idx = done + 1;
+    let progress = match known {
+        Some(progress) => progress,
+        None => interaction::progress(&state.pool, p.id, block as i64).await?,
+    };
+    let idx = progress.done + 1;
     v.block = Some(block);
     v.interaction = Some(idx);
     v.of = Some(block_size(&study, block));
     v.robot = Some(robot_label(block));
     if game == Game::Tag {
-        v.previous_theta = interaction::last_choice(&state.pool, p.id, block as i64).await?;
+        v.previous_theta = progress.last_choice;
     }
-    match ensure_plan(state, &study, p, block, idx).await? {
+    // Right after a choice the next plan is almost never made yet: skip looking for it.
+    let fresh = known.is_some();
+    match ensure_plan(state, &study, p, block, idx, fresh).await? {
         Ok(plan) => v.plan_digest = Some(plan.digest),
         Err(waiting) => v.waiting = Some(waiting),
     }
@@ -352,15 +379,17 @@ pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, Api
 }
 
 /// The stored plan of an interaction, made now if there is none; `Err(Waiting)` while the
-/// robot cannot plan yet.
+/// robot cannot plan yet. With `fresh` it plans without looking for a stored plan first
+/// (one made meanwhile still wins: the stored plan is what every caller gets).
 async fn ensure_plan(
     state: &AppState,
     study: &StudyRow,
     p: &ParticipantRow,
     block: u8,
     idx: i64,
+    fresh: bool,
 ) -> Result<Result<PlanRow, Waiting>, ApiError> {
-    if let Some(plan) = plan::get(&state.pool, p.id, block as i64, idx).await? {
+    if !fresh && let Some(plan) = plan::get(&state.pool, p.id, block as i64, idx).await? {
         return Ok(Ok(plan));
     }
     let game = game_of(study)?;
@@ -384,13 +413,13 @@ async fn ensure_plan(
                 progress,
             }));
         };
-        let rows = interaction::recent_with_plans(
-            &state.pool,
-            p.id,
-            block as i64,
-            planner.history_len() as i64,
-        )
-        .await?;
+        // The latent needs a full history; before there is one it is zeros, and no query.
+        let k = planner.history_len() as i64;
+        let rows = if k > 0 && idx > k {
+            interaction::recent_with_plans(&state.pool, p.id, block as i64, k).await?
+        } else {
+            Vec::new()
+        };
         let history: Vec<_> = rows
             .iter()
             .map(|(states, actions, rewards)| {
@@ -432,16 +461,27 @@ async fn ensure_plan(
         updates: updates as i64,
         created_ms: now_ms(),
     };
-    let mut conn = state.pool.acquire().await?;
-    Ok(Ok(plan::insert_or_get(&mut conn, &row).await?))
+    let plan = state
+        .writer
+        .run(move |c| Box::pin(async move { plan::insert_or_get(c, &row).await }))
+        .await?;
+    Ok(Ok(plan))
 }
 
 /// Moves a participant to `next`, assigning the order of the robots on entering block 1 and a
 /// completion code on finishing, in one transaction.
 async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<(), ApiError> {
-    let mut tx = crate::db::begin_write(&state.pool).await?;
-    advance_in(&mut tx, p, next).await?;
-    tx.commit().await?;
+    let p = p.clone();
+    state
+        .writer
+        .run(move |c| {
+            Box::pin(async move {
+                let mut tx = crate::db::begin_write_on(c).await?;
+                advance_in(&mut tx, &p, next).await?;
+                tx.commit().await
+            })
+        })
+        .await?;
     Ok(())
 }
 
@@ -450,7 +490,7 @@ async fn advance_in(
     tx: &mut sqlx::SqliteConnection,
     p: &ParticipantRow,
     next: Phase,
-) -> Result<(), ApiError> {
+) -> sqlx::Result<()> {
     if next == Phase::Block1 && p.arm.is_none() {
         let (finished, unfinished) = participant::arm_counts(&mut *tx, p.study_id).await?;
         participant::set_arm(&mut *tx, p.id, Arm::next(finished, unfinished).name()).await?;
@@ -493,7 +533,7 @@ pub async fn consent(
 
 /// `continue`: leaves the instructions or the break.
 pub async fn proceed(state: &AppState, p: &ParticipantRow) -> Result<ParticipantRow, ApiError> {
-    let study = study::by_id(&state.pool, p.study_id).await?;
+    let study = state.study(p.study_id).await?;
     let phase = phase_of(p)?;
     let next = phase
         .after_continue(study.practice_interactions as u32)
@@ -574,14 +614,24 @@ pub fn result_view(game: Game, row: &InteractionRow, plan: &PlanRow) -> ResultVi
     }
 }
 
+/// What a stored choice answers, and where the participant is afterwards.
+pub struct Submitted {
+    /// The robot's path and the measures.
+    pub result: ResultView,
+    /// The participant after the choice.
+    pub participant: ParticipantRow,
+    /// Their progress in the block, unless the choice ended it (or was a resubmission).
+    pub progress: Option<Progress>,
+}
+
 /// `choices`: checks the choice, scores the stored plan, stores the interaction once, moves
 /// the participant on, and hands the interaction to the robot's learner.
 pub async fn submit_choice(
     state: &AppState,
     p: &ParticipantRow,
     req: ChoiceRequest,
-) -> Result<ResultView, ApiError> {
-    let study = study::by_id(&state.pool, p.study_id).await?;
+) -> Result<Submitted, ApiError> {
+    let study = state.study(p.study_id).await?;
     let game = game_of(&study)?;
     let choice = parse_choice(game, &req)?;
     if let Choice::Theta(t) = choice
@@ -590,19 +640,28 @@ pub async fn submit_choice(
         return Err(ApiError::Unprocessable(ChoiceError::NotFinite.to_string()));
     }
     let block = req.block as i64;
+    // Interactions are stored in order, so `done` says whether this one is stored already.
+    let progress = interaction::progress(&state.pool, p.id, block).await?;
+    let again = |result| Submitted {
+        result,
+        participant: p.clone(),
+        progress: None,
+    };
     // A resubmission: the same choice gets the same answer, another one a conflict.
-    if let Some(row) = interaction::get(&state.pool, p.id, block, req.interaction).await? {
-        return resubmitted(state, game, &row, choice).await;
+    if (1..=progress.done).contains(&req.interaction)
+        && let Some(row) = interaction::get(&state.pool, p.id, block, req.interaction).await?
+    {
+        return resubmitted(state, game, &row, choice).await.map(again);
     }
     let phase = phase_of(p)?;
     let current = phase.block();
-    let done = match current {
-        Some(b) => interaction::count_in_block(&state.pool, p.id, b as i64).await?,
-        None => 0,
-    };
-    if current != Some(req.block) || req.interaction != done + 1 {
+    if current != Some(req.block) || req.interaction != progress.done + 1 {
         let now = match current {
-            Some(b) => format!("interaction {} of block {b}", done + 1),
+            Some(b) if b == req.block => format!("interaction {} of block {b}", progress.done + 1),
+            Some(b) => {
+                let done = interaction::count_in_block(&state.pool, p.id, b as i64).await?;
+                format!("interaction {} of block {b}", done + 1)
+            }
             None => format!("no interaction (phase {phase})"),
         };
         return Err(ApiError::Conflict(format!(
@@ -610,7 +669,7 @@ pub async fn submit_choice(
             req.interaction, req.block
         )));
     }
-    let plan = match ensure_plan(state, &study, p, req.block, req.interaction).await? {
+    let plan = match ensure_plan(state, &study, p, req.block, req.interaction, false).await? {
         Ok(plan) => plan,
         Err(w) => {
             return Err(ApiError::Unavailable(format!(
@@ -620,9 +679,7 @@ pub async fn submit_choice(
         }
     };
     let previous = match game {
-        Game::Tag => interaction::last_choice(&state.pool, p.id, block)
-            .await?
-            .map(|t| t as f32),
+        Game::Tag => progress.last_choice.map(|t| t as f32),
         Game::Blocks => None,
     };
     let choice = game
@@ -652,22 +709,39 @@ pub async fn submit_choice(
         received_ms: now_ms(),
         client_ms: req.client_ms,
     };
-    let mut tx = crate::db::begin_write(&state.pool).await?;
-    if !interaction::insert(&mut *tx, &row).await? {
+    let next = (req.interaction >= block_size(&study, req.block))
+        .then(|| phase.after_block())
+        .flatten();
+    let (to_store, who) = (row.clone(), p.clone());
+    let stored = state
+        .writer
+        .run(move |c| {
+            Box::pin(async move {
+                match next {
+                    // The last interaction of a block and the move to the next phase commit
+                    // together.
+                    Some(next) => {
+                        let mut tx = crate::db::begin_write_on(c).await?;
+                        let stored = interaction::insert(&mut *tx, &to_store).await?;
+                        if stored {
+                            advance_in(&mut tx, &who, next).await?;
+                            tx.commit().await?;
+                        }
+                        Ok(stored)
+                    }
+                    // One statement commits on its own.
+                    None => interaction::insert(c, &to_store).await,
+                }
+            })
+        })
+        .await?;
+    if !stored {
         // A concurrent duplicate won the race: answer as for a resubmission.
-        drop(tx);
         let stored = interaction::get(&state.pool, p.id, block, req.interaction)
             .await?
             .expect("the conflicting row exists");
-        return resubmitted(state, game, &stored, choice).await;
+        return resubmitted(state, game, &stored, choice).await.map(again);
     }
-    // The last interaction of a block and the move to the next phase commit together.
-    if req.interaction >= block_size(&study, req.block)
-        && let Some(next) = phase.after_block()
-    {
-        advance_in(&mut tx, p, next).await?;
-    }
-    tx.commit().await?;
     if block > 0 {
         let arm = p.arm.as_deref().and_then(Arm::parse).ok_or_else(|| {
             ApiError::Internal(anyhow::anyhow!("a participant in a block without an order"))
@@ -679,10 +753,27 @@ pub async fn submit_choice(
             );
         }
     }
-    let stored = interaction::get(&state.pool, p.id, block, req.interaction)
-        .await?
-        .expect("just stored");
-    Ok(result_view(game, &stored, &plan))
+    let result = result_view(game, &row, &plan);
+    Ok(match next {
+        Some(_) => Submitted {
+            result,
+            participant: reload(state, p).await?,
+            progress: None,
+        },
+        None => Submitted {
+            result,
+            participant: p.clone(),
+            progress: Some(Progress {
+                done: req.interaction,
+                last_choice: Some(row.choice),
+            }),
+        },
+    })
+}
+
+/// The state after a choice: [`view`] from what the choice already knows.
+pub async fn view_after(state: &AppState, s: &Submitted) -> Result<StateView, ApiError> {
+    view_at(state, &s.participant, s.progress).await
 }
 
 async fn resubmitted(
