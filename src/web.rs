@@ -23,6 +23,7 @@ use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
 use crate::agents::Method;
+use crate::db::participant::ParticipantRow;
 use crate::db::study::StudyRow;
 use crate::study::learner::Learner;
 
@@ -57,6 +58,8 @@ pub struct AppState {
     /// The studies by id, as the participant flow reads them (filled on first use; a study's
     /// settings do not change once made, only whether it is open, which is read afresh).
     pub studies: Arc<RwLock<HashMap<i64, Arc<StudyRow>>>>,
+    /// The participants by code, as the participant flow reads them.
+    pub participants: Arc<ParticipantCache>,
     /// The robots of each study, by study id.
     pub agents: Arc<RwLock<HashMap<i64, StudyAgents>>>,
     /// Settings.
@@ -89,6 +92,50 @@ impl AppState {
             Method::Rili => Some(a.rili.clone()),
             Method::Lili => Some(a.lili.clone()),
             _ => None,
+        }
+    }
+}
+
+/// The participants' rows by code, read once and then kept until one of them is written.
+///
+/// Every write of a participant row calls [`ParticipantCache::forget`] once it has committed,
+/// before the request that wrote it answers; the next read fetches the row again. A read that
+/// began before a forget does not fill the cache (the generation tells), so a row read just
+/// before a commit cannot stay behind it.
+#[derive(Debug, Default)]
+pub struct ParticipantCache {
+    inner: std::sync::Mutex<(u64, HashMap<String, ParticipantRow>)>,
+}
+
+impl ParticipantCache {
+    /// The participant with `code`, from the cache or the database.
+    pub async fn get(&self, pool: &SqlitePool, code: &str) -> sqlx::Result<Option<ParticipantRow>> {
+        let generation = {
+            let inner = self.inner.lock().expect("participant cache lock");
+            if let Some(p) = inner.1.get(code) {
+                return Ok(Some(p.clone()));
+            }
+            inner.0
+        };
+        let row = crate::db::participant::by_code(pool, code).await?;
+        if let Some(p) = &row {
+            let mut inner = self.inner.lock().expect("participant cache lock");
+            if inner.0 == generation {
+                inner.1.insert(code.to_string(), p.clone());
+            }
+        }
+        Ok(row)
+    }
+
+    /// Drops the participant `code` (or everyone, for `None`) after a write of their row.
+    pub fn forget(&self, code: Option<&str>) {
+        let mut inner = self.inner.lock().expect("participant cache lock");
+        inner.0 += 1;
+        match code {
+            Some(code) => {
+                inner.1.remove(code);
+            }
+            None => inner.1.clear(),
         }
     }
 }

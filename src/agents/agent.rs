@@ -206,6 +206,7 @@ impl Agent {
             exploring: self.exploring(),
             updates: self.updates,
             actor: self.sac.actor.valid(),
+            plain: Default::default(),
             rep,
             device: self.device.clone().inner(),
         }

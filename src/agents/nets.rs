@@ -61,6 +61,105 @@ impl Mlp {
     }
 }
 
+impl Mlp {
+    /// The weights as plain arrays, for [`PlainMlp::forward`].
+    pub fn plain(&self) -> PlainMlp {
+        let layers = self
+            .layers
+            .iter()
+            .map(|l| {
+                let [d_in, d_out] = l.weight.val().dims();
+                PlainLayer {
+                    w: values(l.weight.val()),
+                    b: l.bias
+                        .as_ref()
+                        .map_or(vec![0.0; d_out], |b| values(b.val())),
+                    d_in,
+                }
+            })
+            .collect();
+        PlainMlp {
+            layers,
+            activation: self.activation,
+        }
+    }
+}
+
+/// An [`Mlp`]'s weights as row-major arrays: the same function for one input row at a time,
+/// without a tensor op's overhead per layer. Planning an interaction is ten actor passes on
+/// one row each, where burn's per-op cost outweighs the arithmetic many times over.
+///
+/// Sums run in another order than burn's matrix products, so outputs agree to rounding
+/// (relative 1e-6), not bit for bit.
+#[derive(Clone, Debug)]
+pub struct PlainMlp {
+    layers: Vec<PlainLayer>,
+    activation: Activation,
+}
+
+#[derive(Clone, Debug)]
+struct PlainLayer {
+    /// `d_in × d_out`, row-major (burn's `Linear` layout).
+    w: Vec<f32>,
+    b: Vec<f32>,
+    d_in: usize,
+}
+
+impl PlainMlp {
+    /// `[d_in] -> [d_out]`
+    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+        let last = self.layers.len() - 1;
+        let mut x = x.to_vec();
+        for (i, layer) in self.layers.iter().enumerate() {
+            debug_assert_eq!(x.len(), layer.d_in);
+            let mut y = layer.b.clone();
+            add_product(&mut y, &x, &layer.w);
+            if i < last {
+                for v in &mut y {
+                    *v = match self.activation {
+                        Activation::Tanh => fast_tanh_f32(*v),
+                        Activation::Relu => v.max(0.0),
+                    };
+                }
+            }
+            x = y;
+        }
+        x
+    }
+}
+
+/// `y += x · w` for a row `x` and a row-major `w` of `x.len()` rows.
+fn add_product(y: &mut [f32], x: &[f32], w: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for (checked above).
+        return unsafe { add_product_avx2(y, x, w) };
+    }
+    add_product_plain(y, x, w);
+}
+
+#[inline(always)]
+fn add_product_plain(y: &mut [f32], x: &[f32], w: &[f32]) {
+    for (xi, row) in x.iter().zip(w.chunks_exact(y.len())) {
+        for (yj, wij) in y.iter_mut().zip(row) {
+            *yj += xi * wij;
+        }
+    }
+}
+
+/// [`add_product_plain`] compiled for AVX2 with fused multiply-adds (the default build
+/// targets the baseline x86-64, whose 4-wide SSE made planning 14% of a loaded server's CPU).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn add_product_avx2(y: &mut [f32], x: &[f32], w: &[f32]) {
+    add_product_plain(y, x, w);
+}
+
+/// [`fast_tanh`] of one number, the same formula.
+pub fn fast_tanh_f32(x: f32) -> f32 {
+    1.0 - 2.0 / ((x.clamp(-15.0, 15.0) * 2.0).exp() + 1.0)
+}
+
 fn xavier_linear(d_in: usize, d_out: usize, rng: &mut StdRng, device: &Device) -> Linear {
     let a = (6.0 / (d_in + d_out) as f32).sqrt();
     let w: Vec<f32> = (0..d_in * d_out).map(|_| rng.random_range(-a..a)).collect();

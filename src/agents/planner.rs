@@ -1,5 +1,7 @@
 //! Inference without learning: a frozen snapshot of an agent's policy and representation.
 
+use std::sync::OnceLock;
+
 use burn::prelude::*;
 use rand::Rng;
 use rand::rngs::StdRng;
@@ -10,7 +12,7 @@ use super::lili::LiliNets;
 use super::memory::Interaction;
 use super::nets::{matrix, normal_vec, values};
 use super::rili::RiliNets;
-use super::sac::Actor;
+use super::sac::{Actor, PlainActor};
 use crate::envs::{EnvSpec, HORIZON};
 
 /// The representation networks of a snapshot.
@@ -30,6 +32,8 @@ pub struct Planner {
     pub(super) exploring: bool,
     pub(super) updates: u64,
     pub(super) actor: Actor,
+    /// The actor as plain arrays, made on the first [`Planner::plan`].
+    pub(super) plain: OnceLock<PlainActor>,
     pub(super) rep: PlannerRep,
     pub(super) device: Device,
 }
@@ -94,8 +98,7 @@ impl Planner {
     ) -> Vec<f32> {
         let a = self.spec.action_dim;
         if mode == Mode::Explore && self.exploring {
-            let b = self.spec.action_bound;
-            return (0..a).map(|_| rng.random_range(-b..=b)).collect();
+            return self.random_action(rng);
         }
         let mut obs = Vec::with_capacity(state.len() + latent.len() + oracle.len());
         obs.extend_from_slice(state);
@@ -112,6 +115,29 @@ impl Planner {
             }
         };
         values(action)
+    }
+
+    fn random_action(&self, rng: &mut StdRng) -> Vec<f32> {
+        let b = self.spec.action_bound;
+        (0..self.spec.action_dim)
+            .map(|_| rng.random_range(-b..=b))
+            .collect()
+    }
+
+    /// [`Planner::act`] without the Oracle's view, on the plain-array actor: the same
+    /// actions to rounding, drawing the same random numbers.
+    fn act_plain(&self, state: &[f32], latent: &[f32], mode: Mode, rng: &mut StdRng) -> Vec<f32> {
+        if mode == Mode::Explore && self.exploring {
+            return self.random_action(rng);
+        }
+        let actor = self.plain.get_or_init(|| self.actor.plain());
+        let obs = [state, latent].concat();
+        match mode {
+            Mode::Greedy => actor.greedy(&obs),
+            Mode::Explore | Mode::Sample => {
+                actor.sample(&obs, &normal_vec(self.spec.action_dim, rng))
+            }
+        }
     }
 
     /// Plans a whole interaction before it starts (the study server stores this plan before
@@ -135,7 +161,7 @@ impl Planner {
         let mut states = state.clone();
         let mut actions = Vec::new();
         for _ in 0..HORIZON {
-            let a = self.act(&state, &latent, &[], mode, rng);
+            let a = self.act_plain(&state, &latent, mode, rng);
             state = transition(&state, &a);
             states.extend_from_slice(&state);
             actions.extend_from_slice(&a);

@@ -9,7 +9,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::rngs::StdRng;
 
-use super::nets::{Activation, Mlp, fast_tanh, matrix, normal};
+use super::nets::{Activation, Mlp, PlainMlp, fast_tanh, fast_tanh_f32, matrix, normal};
 
 /// ln(2π) / 2, the constant of the Gaussian log-density.
 const HALF_LN_TAU: f32 = 0.918_938_5;
@@ -56,6 +56,15 @@ impl Actor {
         (t.mul_scalar(self.bound), log_pi)
     }
 
+    /// The same policy as plain arrays, for planning one row at a time.
+    pub fn plain(&self) -> PlainActor {
+        PlainActor {
+            net: self.net.plain(),
+            action_dim: self.action_dim,
+            bound: self.bound,
+        }
+    }
+
     /// The deterministic action `bound · tanh(mean)`: `[batch, obs] -> [batch, action]`
     pub fn greedy(&self, obs: Tensor<2>) -> Tensor<2> {
         let (mean, _) = self.heads(obs);
@@ -68,6 +77,37 @@ impl Actor {
         let mean = out.clone().narrow(1, 0, a);
         let log_std = out.narrow(1, a, a).clamp(-20.0, 2.0);
         (mean, log_std)
+    }
+}
+
+/// An [`Actor`] as plain arrays ([`PlainMlp`]): the actions of [`Actor::sample`] and
+/// [`Actor::greedy`] for one observation, to rounding.
+#[derive(Clone, Debug)]
+pub struct PlainActor {
+    net: PlainMlp,
+    action_dim: usize,
+    bound: f32,
+}
+
+impl PlainActor {
+    /// The action of [`Actor::sample`] for one observation and noise `eps`.
+    pub fn sample(&self, obs: &[f32], eps: &[f32]) -> Vec<f32> {
+        let out = self.net.forward(obs);
+        let (mean, log_std) = out.split_at(self.action_dim);
+        mean.iter()
+            .zip(log_std)
+            .zip(eps)
+            .map(|((m, s), e)| self.bound * fast_tanh_f32(m + s.clamp(-20.0, 2.0).exp() * e))
+            .collect()
+    }
+
+    /// The action of [`Actor::greedy`] for one observation.
+    pub fn greedy(&self, obs: &[f32]) -> Vec<f32> {
+        let out = self.net.forward(obs);
+        out[..self.action_dim]
+            .iter()
+            .map(|m| self.bound * fast_tanh_f32(*m))
+            .collect()
     }
 }
 

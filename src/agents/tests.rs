@@ -254,6 +254,36 @@ fn a_plan_holds_every_state_and_action_of_the_interaction() {
 }
 
 #[test]
+fn planning_on_plain_arrays_gives_the_actions_of_the_tensor_actor() {
+    for method in [Method::Rili, Method::Lili, Method::Sac] {
+        let (mut a, mut rng) = filled(method, 60);
+        for _ in 0..3 {
+            a.update(&mut rng);
+        }
+        let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).collect();
+        let step = |s: &[f32], u: &[f32]| vec![s[0] + u[0], s[1] + u[1]];
+        for mode in [Mode::Sample, Mode::Greedy] {
+            let plan = a.plan(&history, step, mode, &mut StdRng::seed_from_u64(11));
+            // The same interaction one tensor action at a time, from the same draws.
+            let mut rng = StdRng::seed_from_u64(11);
+            let latent = a.latent(&history, &mut rng);
+            assert_eq!(plan.latent, latent);
+            let mut state = a.spec.home.clone();
+            for (t, planned) in plan.actions.chunks(2).enumerate() {
+                let act = a.act(&state, &latent, &[], mode, &mut rng);
+                for (p, q) in planned.iter().zip(&act) {
+                    assert!(
+                        (p - q).abs() < 1e-5,
+                        "{method:?} {mode:?} step {t}: {p} vs {q}"
+                    );
+                }
+                state = step(&state, planned);
+            }
+        }
+    }
+}
+
+#[test]
 fn sili_rewards_the_partner_for_keeping_its_strategy() {
     let (a, mut rng) = filled(Method::Sili, 60);
     let windows = a.memory.sample(2, &mut rng);

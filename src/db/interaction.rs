@@ -57,33 +57,43 @@ impl InteractionRow {
 /// Stores an interaction; `Ok(false)` when one exists already for the same (participant,
 /// block, idx), which the caller then compares.
 pub async fn insert(db: impl SqliteExecutor<'_>, r: &InteractionRow) -> sqlx::Result<bool> {
-    let done = sqlx::query(
+    Ok(!insert_many(db, std::slice::from_ref(r)).await?.is_empty())
+}
+
+/// Stores several interactions in one statement, skipping those whose (participant, block,
+/// idx) is stored already; returns the keys of those it stored.
+pub async fn insert_many(
+    db: impl SqliteExecutor<'_>,
+    rows: &[InteractionRow],
+) -> sqlx::Result<Vec<(i64, i64, i64)>> {
+    let mut q = sqlx::QueryBuilder::new(
         "insert into interaction (participant_id, study_id, block, idx, method, practice, is_bot, choice, rewards, \
          reward, distance, caught, upper_half, robot_block, human_block, matched, updates_at_plan, received_ms, \
-         client_ms) values (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) on conflict do nothing",
-    )
-    .bind(r.participant_id)
-    .bind(r.study_id)
-    .bind(r.block)
-    .bind(r.idx)
-    .bind(&r.method)
-    .bind(r.practice)
-    .bind(r.is_bot)
-    .bind(r.choice)
-    .bind(&r.rewards)
-    .bind(r.reward)
-    .bind(r.distance)
-    .bind(r.caught)
-    .bind(r.upper_half)
-    .bind(r.robot_block)
-    .bind(r.human_block)
-    .bind(r.matched)
-    .bind(r.updates_at_plan)
-    .bind(r.received_ms)
-    .bind(r.client_ms)
-    .execute(db)
-    .await?;
-    Ok(done.rows_affected() == 1)
+         client_ms) ",
+    );
+    q.push_values(rows, |mut b, r| {
+        b.push_bind(r.participant_id)
+            .push_bind(r.study_id)
+            .push_bind(r.block)
+            .push_bind(r.idx)
+            .push_bind(r.method.clone())
+            .push_bind(r.practice)
+            .push_bind(r.is_bot)
+            .push_bind(r.choice)
+            .push_bind(r.rewards.clone())
+            .push_bind(r.reward)
+            .push_bind(r.distance)
+            .push_bind(r.caught)
+            .push_bind(r.upper_half)
+            .push_bind(r.robot_block)
+            .push_bind(r.human_block)
+            .push_bind(r.matched)
+            .push_bind(r.updates_at_plan)
+            .push_bind(r.received_ms)
+            .push_bind(r.client_ms);
+    });
+    q.push(" on conflict do nothing returning participant_id, block, idx");
+    q.build_query_as().fetch_all(db).await
 }
 
 /// One interaction of a participant.
@@ -125,6 +135,33 @@ pub async fn progress(
     .bind(block)
     .fetch_one(db)
     .await
+}
+
+/// [`progress`] and the stored plan of interaction `idx` of the block, in one query.
+pub async fn progress_and_plan(
+    db: impl SqliteExecutor<'_>,
+    participant_id: i64,
+    block: i64,
+    idx: i64,
+) -> sqlx::Result<(Progress, Option<super::plan::PlanRow>)> {
+    use sqlx::{FromRow, Row};
+    let row = sqlx::query(
+        "select (select count(*) from interaction where participant_id = ?1 and block = ?2) as done, \
+         (select choice from interaction where participant_id = ?1 and block = ?2 \
+         order by idx desc limit 1) as last_choice, p.* \
+         from (select 1) left join plan p on p.participant_id = ?1 and p.block = ?2 and p.idx = ?3",
+    )
+    .bind(participant_id)
+    .bind(block)
+    .bind(idx)
+    .fetch_one(db)
+    .await?;
+    let progress = Progress::from_row(&row)?;
+    let plan = match row.try_get::<Option<i64>, _>("participant_id")? {
+        Some(_) => Some(super::plan::PlanRow::from_row(&row)?),
+        None => None,
+    };
+    Ok((progress, plan))
 }
 
 /// Interactions a participant has finished in a block.

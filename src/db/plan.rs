@@ -42,28 +42,37 @@ impl PlanRow {
 /// Stores a plan unless one exists for the same interaction (a concurrent request made it
 /// first); either way returns the stored one, so every caller sees the same plan.
 pub async fn insert_or_get(db: &mut sqlx::SqliteConnection, p: &PlanRow) -> sqlx::Result<PlanRow> {
-    let inserted = sqlx::query_as(
-        "insert into plan (participant_id, block, idx, method, states, actions, latent, updates, digest, created_ms) \
-         values (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) on conflict do nothing returning *",
-    )
-    .bind(p.participant_id)
-    .bind(p.block)
-    .bind(p.idx)
-    .bind(&p.method)
-    .bind(&p.states)
-    .bind(&p.actions)
-    .bind(&p.latent)
-    .bind(p.updates)
-    .bind(&p.digest)
-    .bind(p.created_ms)
-    .fetch_optional(&mut *db)
-    .await?;
-    match inserted {
+    match insert_many(&mut *db, std::slice::from_ref(p)).await?.pop() {
         Some(row) => Ok(row),
         None => Ok(get(&mut *db, p.participant_id, p.block, p.idx)
             .await?
             .expect("the conflicting plan exists")),
     }
+}
+
+/// Stores several plans in one statement, skipping those whose interaction has a plan
+/// already; returns the rows it stored.
+pub async fn insert_many(
+    db: impl SqliteExecutor<'_>,
+    plans: &[PlanRow],
+) -> sqlx::Result<Vec<PlanRow>> {
+    let mut q = sqlx::QueryBuilder::new(
+        "insert into plan (participant_id, block, idx, method, states, actions, latent, updates, digest, created_ms) ",
+    );
+    q.push_values(plans, |mut b, p| {
+        b.push_bind(p.participant_id)
+            .push_bind(p.block)
+            .push_bind(p.idx)
+            .push_bind(p.method.clone())
+            .push_bind(p.states.clone())
+            .push_bind(p.actions.clone())
+            .push_bind(p.latent.clone())
+            .push_bind(p.updates)
+            .push_bind(p.digest.clone())
+            .push_bind(p.created_ms);
+    });
+    q.push(" on conflict do nothing returning *");
+    q.build_query_as().fetch_all(db).await
 }
 
 /// The plan of one interaction.

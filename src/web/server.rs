@@ -175,6 +175,7 @@ pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
         pool,
         writer,
         studies: Arc::default(),
+        participants: Arc::default(),
         agents: Arc::new(RwLock::new(agents)),
         config: Arc::new(WebConfig {
             max_step: opts.max_step,

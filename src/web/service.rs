@@ -217,7 +217,7 @@ pub async fn enter(
     if let Some(key) = &key
         && let Some(p) = participant::by_external_key(&state.pool, study.id, key).await?
     {
-        set_token(state, p.id, &hash).await?;
+        set_token(state, &p, &hash).await?;
         return Ok((p, token));
     }
     if !study.open {
@@ -250,7 +250,7 @@ pub async fn enter(
             )
             .await?
             .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("participant vanished")))?;
-            set_token(state, p.id, &hash).await?;
+            set_token(state, &p, &hash).await?;
             return Ok((p, token));
         }
         Err(e) => return Err(e.into()),
@@ -261,12 +261,14 @@ pub async fn enter(
     Ok((p, token))
 }
 
-async fn set_token(state: &AppState, id: i64, hash: &str) -> sqlx::Result<()> {
-    let hash = hash.to_string();
+async fn set_token(state: &AppState, p: &ParticipantRow, hash: &str) -> sqlx::Result<()> {
+    let (id, hash) = (p.id, hash.to_string());
     state
         .writer
         .run(move |c| Box::pin(async move { participant::set_token(c, id, &hash).await }))
-        .await
+        .await?;
+    state.participants.forget(Some(&p.code));
+    Ok(())
 }
 
 /// The participant with this code, if the request carries their token.
@@ -275,7 +277,9 @@ pub async fn authorize(
     code: &str,
     headers: &HeaderMap,
 ) -> Result<ParticipantRow, ApiError> {
-    let p = participant::by_code(&state.pool, code)
+    let p = state
+        .participants
+        .get(&state.pool, code)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no participant {code:?}")))?;
     match bearer(headers) {
@@ -370,26 +374,41 @@ async fn view_at(
         v.previous_theta = progress.last_choice;
     }
     // Right after a choice the next plan is almost never made yet: skip looking for it.
-    let fresh = known.is_some();
-    match ensure_plan(state, &study, p, block, idx, fresh).await? {
+    let lookup = match known {
+        Some(_) => Lookup::Known(None),
+        None => Lookup::Query,
+    };
+    match ensure_plan(state, &study, p, block, idx, lookup).await? {
         Ok(plan) => v.plan_digest = Some(plan.digest),
         Err(waiting) => v.waiting = Some(waiting),
     }
     Ok(v)
 }
 
+/// How [`ensure_plan`] finds a stored plan.
+enum Lookup {
+    /// Ask the database.
+    Query,
+    /// The caller read it already (`None`: there was none, or there almost surely is none).
+    Known(Option<PlanRow>),
+}
+
 /// The stored plan of an interaction, made now if there is none; `Err(Waiting)` while the
-/// robot cannot plan yet. With `fresh` it plans without looking for a stored plan first
-/// (one made meanwhile still wins: the stored plan is what every caller gets).
+/// robot cannot plan yet. A plan made meanwhile by another request wins: the stored plan is
+/// what every caller gets.
 async fn ensure_plan(
     state: &AppState,
     study: &StudyRow,
     p: &ParticipantRow,
     block: u8,
     idx: i64,
-    fresh: bool,
+    lookup: Lookup,
 ) -> Result<Result<PlanRow, Waiting>, ApiError> {
-    if !fresh && let Some(plan) = plan::get(&state.pool, p.id, block as i64, idx).await? {
+    let stored = match lookup {
+        Lookup::Query => plan::get(&state.pool, p.id, block as i64, idx).await?,
+        Lookup::Known(plan) => plan,
+    };
+    if let Some(plan) = stored {
         return Ok(Ok(plan));
     }
     let game = game_of(study)?;
@@ -461,16 +480,13 @@ async fn ensure_plan(
         updates: updates as i64,
         created_ms: now_ms(),
     };
-    let plan = state
-        .writer
-        .run(move |c| Box::pin(async move { plan::insert_or_get(c, &row).await }))
-        .await?;
-    Ok(Ok(plan))
+    Ok(Ok(state.writer.insert_plan(row).await?))
 }
 
 /// Moves a participant to `next`, assigning the order of the robots on entering block 1 and a
 /// completion code on finishing, in one transaction.
 async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<(), ApiError> {
+    let code = p.code.clone();
     let p = p.clone();
     state
         .writer
@@ -482,6 +498,7 @@ async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<()
             })
         })
         .await?;
+    state.participants.forget(Some(&code));
     Ok(())
 }
 
@@ -501,7 +518,9 @@ async fn advance_in(
 }
 
 async fn reload(state: &AppState, p: &ParticipantRow) -> Result<ParticipantRow, ApiError> {
-    Ok(participant::by_code(&state.pool, &p.code)
+    Ok(state
+        .participants
+        .get(&state.pool, &p.code)
         .await?
         .expect("participants are never deleted"))
 }
@@ -641,7 +660,8 @@ pub async fn submit_choice(
     }
     let block = req.block as i64;
     // Interactions are stored in order, so `done` says whether this one is stored already.
-    let progress = interaction::progress(&state.pool, p.id, block).await?;
+    let (progress, plan) =
+        interaction::progress_and_plan(&state.pool, p.id, block, req.interaction).await?;
     let again = |result| Submitted {
         result,
         participant: p.clone(),
@@ -669,7 +689,16 @@ pub async fn submit_choice(
             req.interaction, req.block
         )));
     }
-    let plan = match ensure_plan(state, &study, p, req.block, req.interaction, false).await? {
+    let plan = match ensure_plan(
+        state,
+        &study,
+        p,
+        req.block,
+        req.interaction,
+        Lookup::Known(plan),
+    )
+    .await?
+    {
         Ok(plan) => plan,
         Err(w) => {
             return Err(ApiError::Unavailable(format!(
@@ -712,15 +741,14 @@ pub async fn submit_choice(
     let next = (req.interaction >= block_size(&study, req.block))
         .then(|| phase.after_block())
         .flatten();
-    let (to_store, who) = (row.clone(), p.clone());
-    let stored = state
-        .writer
-        .run(move |c| {
-            Box::pin(async move {
-                match next {
-                    // The last interaction of a block and the move to the next phase commit
-                    // together.
-                    Some(next) => {
+    let stored = match next {
+        // The last interaction of a block and the move to the next phase commit together.
+        Some(next) => {
+            let (to_store, who) = (row.clone(), p.clone());
+            let stored = state
+                .writer
+                .run(move |c| {
+                    Box::pin(async move {
                         let mut tx = crate::db::begin_write_on(c).await?;
                         let stored = interaction::insert(&mut *tx, &to_store).await?;
                         if stored {
@@ -728,13 +756,15 @@ pub async fn submit_choice(
                             tx.commit().await?;
                         }
                         Ok(stored)
-                    }
-                    // One statement commits on its own.
-                    None => interaction::insert(c, &to_store).await,
-                }
-            })
-        })
-        .await?;
+                    })
+                })
+                .await?;
+            state.participants.forget(Some(&p.code));
+            stored
+        }
+        // One statement commits on its own.
+        None => state.writer.insert_interaction(row.clone()).await?,
+    };
     if !stored {
         // A concurrent duplicate won the race: answer as for a resubmission.
         let stored = interaction::get(&state.pool, p.id, block, req.interaction)
