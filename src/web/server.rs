@@ -7,7 +7,7 @@ use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
 use anyhow::Context;
-use tokio::net::TcpListener;
+use tokio::net::{TcpListener, TcpSocket};
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
@@ -151,6 +151,24 @@ pub async fn start_learners(
     Ok(out)
 }
 
+/// Connections waiting to be accepted before the kernel drops new ones (tokio's default is
+/// 1,024; Linux caps it at `net.core.somaxconn`, 4,096 here). A full queue costs a client a
+/// one-second SYN retransmit: with 512 bots on 2 cores, the default queue overflowed hundreds of
+/// times a run.
+const LISTEN_BACKLOG: u32 = 4096;
+
+fn listen(addr: SocketAddr) -> std::io::Result<TcpListener> {
+    let socket = if addr.is_ipv4() {
+        TcpSocket::new_v4()?
+    } else {
+        TcpSocket::new_v6()?
+    };
+    // As std's bind does on Unix: a restarted server can take the port at once.
+    socket.set_reuseaddr(true)?;
+    socket.bind(addr)?;
+    socket.listen(LISTEN_BACKLOG)
+}
+
 /// Opens everything and starts serving.
 pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
     let pool = open(&opts).await?;
@@ -184,9 +202,8 @@ pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
         admin_token_hash: Arc::new(super::service::sha256_hex(&admin_token)),
         options: Arc::new(opts.clone()),
     };
-    let listener = TcpListener::bind(opts.addr)
-        .await
-        .with_context(|| format!("--addr {}: cannot listen there", opts.addr))?;
+    let listener =
+        listen(opts.addr).with_context(|| format!("--addr {}: cannot listen there", opts.addr))?;
     let addr = listener.local_addr()?;
     let (stop, stopped) = oneshot::channel::<()>();
     let router = app(state.clone());

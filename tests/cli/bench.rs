@@ -42,6 +42,38 @@ fn check_report(report: &serde_json::Value, threads: u64) {
 }
 
 #[test]
+fn bench_serve_stores_every_interaction_and_times_the_state_only_with_reload() {
+    for reload in [false, true] {
+        let mut args = vec![
+            "bench",
+            "serve",
+            "--participants",
+            "3",
+            "--interactions",
+            "2",
+        ];
+        if reload {
+            args.push("--reload");
+        }
+        let report = last_json(&rili_ok(&args));
+        // 3 bots, 2 interactions with each of the 2 robots.
+        assert_eq!(report["interactions_stored"], 12, "{report}");
+        assert_eq!(report["reload"], reload);
+        assert_eq!(report["state_ms"].is_object(), reload, "{report}");
+        let (all_playing, n) = (
+            &report["choice_ms_all_playing"][0],
+            report["choice_ms_all_playing"][1].as_u64().unwrap(),
+        );
+        assert!((1..=12).contains(&n), "{report}");
+        let choice_max = report["choice_ms"]["max"].as_f64().unwrap();
+        assert!(
+            all_playing["max"].as_f64().unwrap() <= choice_max,
+            "{report}"
+        );
+    }
+}
+
+#[test]
 fn bench_refuses_bad_sizes_and_names_the_flag() {
     // No timed update, an unknown method, three threads, no bots, more bots than the bench allows, an unreadable thinking time.
     for (args, flag) in [
