@@ -120,36 +120,21 @@ pub struct Progress {
     pub last_choice: Option<f64>,
 }
 
-/// [`Progress`] of a participant in a block, in one query.
-pub async fn progress(
-    db: impl SqliteExecutor<'_>,
-    participant_id: i64,
-    block: i64,
-) -> sqlx::Result<Progress> {
-    sqlx::query_as(
-        "select count(*) as done, (select choice from interaction where participant_id = ?1 \
-         and block = ?2 order by idx desc limit 1) as last_choice \
-         from interaction where participant_id = ?1 and block = ?2",
-    )
-    .bind(participant_id)
-    .bind(block)
-    .fetch_one(db)
-    .await
-}
-
-/// [`progress`] and the stored plan of interaction `idx` of the block, in one query.
+/// Where a participant is in a block and the stored plan of interaction `idx` of it (`None`:
+/// of the next interaction to play), in one query.
 pub async fn progress_and_plan(
     db: impl SqliteExecutor<'_>,
     participant_id: i64,
     block: i64,
-    idx: i64,
+    idx: Option<i64>,
 ) -> sqlx::Result<(Progress, Option<super::plan::PlanRow>)> {
     use sqlx::{FromRow, Row};
     let row = sqlx::query(
-        "select (select count(*) from interaction where participant_id = ?1 and block = ?2) as done, \
-         (select choice from interaction where participant_id = ?1 and block = ?2 \
-         order by idx desc limit 1) as last_choice, p.* \
-         from (select 1) left join plan p on p.participant_id = ?1 and p.block = ?2 and p.idx = ?3",
+        "with done as (select count(*) as n from interaction where participant_id = ?1 and block = ?2) \
+         select done.n as done, (select choice from interaction where participant_id = ?1 \
+         and block = ?2 order by idx desc limit 1) as last_choice, p.* \
+         from done left join plan p on p.participant_id = ?1 and p.block = ?2 \
+         and p.idx = coalesce(?3, done.n + 1)",
     )
     .bind(participant_id)
     .bind(block)
@@ -162,19 +147,6 @@ pub async fn progress_and_plan(
         None => None,
     };
     Ok((progress, plan))
-}
-
-/// Interactions a participant has finished in a block.
-pub async fn count_in_block(
-    db: impl SqliteExecutor<'_>,
-    participant_id: i64,
-    block: i64,
-) -> sqlx::Result<i64> {
-    sqlx::query_scalar("select count(*) from interaction where participant_id = ? and block = ?")
-        .bind(participant_id)
-        .bind(block)
-        .fetch_one(db)
-        .await
 }
 
 /// The last `k` interactions of a participant in a block, oldest first, with their plans'

@@ -356,6 +356,22 @@ mod tests {
         assert_eq!(n, 1);
     }
 
+    /// Stores `rows` as one batch; their answers, in order.
+    async fn store_batch(
+        conn: &mut SqliteConnection,
+        rows: &[InteractionRow],
+    ) -> Vec<oneshot::Receiver<sqlx::Result<bool>>> {
+        let (jobs, answers) = rows
+            .iter()
+            .map(|r| {
+                let (done, answer) = oneshot::channel();
+                ((r.clone(), done), answer)
+            })
+            .unzip();
+        store_interactions(conn, jobs).await;
+        answers
+    }
+
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn one_batch_stores_duplicates_once_and_isolates_a_bad_row() {
         let dir = tempfile::tempdir().unwrap();
@@ -372,16 +388,7 @@ mod tests {
             interaction(study_id, pid, 1, 1.0),
             interaction(study_id, pid, 2, 0.0),
         ];
-        let mut answers = Vec::new();
-        let jobs = rows
-            .iter()
-            .map(|r| {
-                let (done, answer) = oneshot::channel();
-                answers.push(answer);
-                (r.clone(), done)
-            })
-            .collect();
-        store_interactions(&mut conn, jobs).await;
+        let answers = store_batch(&mut conn, &rows).await;
         let mut got = Vec::new();
         for a in answers {
             got.push(a.await.unwrap().unwrap());
@@ -396,16 +403,7 @@ mod tests {
             interaction(study_id, pid + 100, 1, 0.0),
             interaction(study_id, pid, 3, 0.0),
         ];
-        let mut answers = Vec::new();
-        let jobs = rows
-            .iter()
-            .map(|r| {
-                let (done, answer) = oneshot::channel();
-                answers.push(answer);
-                (r.clone(), done)
-            })
-            .collect();
-        store_interactions(&mut conn, jobs).await;
+        let answers = store_batch(&mut conn, &rows).await;
         let mut answers = answers.into_iter();
         assert!(answers.next().unwrap().await.unwrap().is_err());
         assert!(answers.next().unwrap().await.unwrap().unwrap());

@@ -361,9 +361,10 @@ async fn view_at(
     let Some(block) = phase.block() else {
         return Ok(v);
     };
-    let progress = match known {
-        Some(progress) => progress,
-        None => interaction::progress(&state.pool, p.id, block as i64).await?,
+    // Right after a choice the next plan is almost never made yet: skip looking for it.
+    let (progress, stored) = match known {
+        Some(progress) => (progress, None),
+        None => interaction::progress_and_plan(&state.pool, p.id, block as i64, None).await?,
     };
     let idx = progress.done + 1;
     v.block = Some(block);
@@ -373,41 +374,24 @@ async fn view_at(
     if game == Game::Tag {
         v.previous_theta = progress.last_choice;
     }
-    // Right after a choice the next plan is almost never made yet: skip looking for it.
-    let lookup = match known {
-        Some(_) => Lookup::Known(None),
-        None => Lookup::Query,
-    };
-    match ensure_plan(state, &study, p, block, idx, lookup).await? {
+    match ensure_plan(state, &study, p, block, idx, stored).await? {
         Ok(plan) => v.plan_digest = Some(plan.digest),
         Err(waiting) => v.waiting = Some(waiting),
     }
     Ok(v)
 }
 
-/// How [`ensure_plan`] finds a stored plan.
-enum Lookup {
-    /// Ask the database.
-    Query,
-    /// The caller read it already (`None`: there was none, or there almost surely is none).
-    Known(Option<PlanRow>),
-}
-
-/// The stored plan of an interaction, made now if there is none; `Err(Waiting)` while the
-/// robot cannot plan yet. A plan made meanwhile by another request wins: the stored plan is
-/// what every caller gets.
+/// The stored plan of an interaction (`stored`, as the caller read it), made now if there is
+/// none; `Err(Waiting)` while the robot cannot plan yet. A plan made meanwhile by another
+/// request wins: the stored plan is what every caller gets.
 async fn ensure_plan(
     state: &AppState,
     study: &StudyRow,
     p: &ParticipantRow,
     block: u8,
     idx: i64,
-    lookup: Lookup,
+    stored: Option<PlanRow>,
 ) -> Result<Result<PlanRow, Waiting>, ApiError> {
-    let stored = match lookup {
-        Lookup::Query => plan::get(&state.pool, p.id, block as i64, idx).await?,
-        Lookup::Known(plan) => plan,
-    };
     if let Some(plan) = stored {
         return Ok(Ok(plan));
     }
@@ -661,7 +645,7 @@ pub async fn submit_choice(
     let block = req.block as i64;
     // Interactions are stored in order, so `done` says whether this one is stored already.
     let (progress, plan) =
-        interaction::progress_and_plan(&state.pool, p.id, block, req.interaction).await?;
+        interaction::progress_and_plan(&state.pool, p.id, block, Some(req.interaction)).await?;
     let again = |result| Submitted {
         result,
         participant: p.clone(),
@@ -679,8 +663,9 @@ pub async fn submit_choice(
         let now = match current {
             Some(b) if b == req.block => format!("interaction {} of block {b}", progress.done + 1),
             Some(b) => {
-                let done = interaction::count_in_block(&state.pool, p.id, b as i64).await?;
-                format!("interaction {} of block {b}", done + 1)
+                let (now, _) =
+                    interaction::progress_and_plan(&state.pool, p.id, b as i64, None).await?;
+                format!("interaction {} of block {b}", now.done + 1)
             }
             None => format!("no interaction (phase {phase})"),
         };
@@ -689,16 +674,7 @@ pub async fn submit_choice(
             req.interaction, req.block
         )));
     }
-    let plan = match ensure_plan(
-        state,
-        &study,
-        p,
-        req.block,
-        req.interaction,
-        Lookup::Known(plan),
-    )
-    .await?
-    {
+    let plan = match ensure_plan(state, &study, p, req.block, req.interaction, plan).await? {
         Ok(plan) => plan,
         Err(w) => {
             return Err(ApiError::Unavailable(format!(
