@@ -34,6 +34,7 @@ enum Job {
     Interaction(InteractionRow, oneshot::Sender<sqlx::Result<bool>>),
     Plan(PlanRow, oneshot::Sender<sqlx::Result<PlanRow>>),
     Run(Run),
+    Close(oneshot::Sender<()>),
 }
 
 /// Queued writes go here; cheap to clone.
@@ -78,10 +79,16 @@ impl Writer {
                         }
                     };
                     let mut jobs = Vec::with_capacity(MAX_BATCH);
-                    while queue.recv_many(&mut jobs, MAX_BATCH).await > 0 {
-                        run_batch(&mut conn, std::mem::take(&mut jobs)).await;
+                    let mut closed = Vec::new();
+                    while closed.is_empty() && queue.recv_many(&mut jobs, MAX_BATCH).await > 0 {
+                        closed = run_batch(&mut conn, std::mem::take(&mut jobs)).await;
                     }
+                    // Later writes find the queue gone and fail with `PoolClosed`.
+                    drop(queue);
                     let _ = sqlx::Connection::close(conn).await;
+                    for done in closed {
+                        let _ = done.send(());
+                    }
                 });
             })
             .context("starting the database writer thread")?;
@@ -124,6 +131,15 @@ impl Writer {
         self.send(Job::Plan(row, done), result).await
     }
 
+    /// Runs the writes queued so far, then closes the connection (checkpointing the log if no
+    /// other connection is open) and ends the thread.
+    pub async fn close(&self) {
+        let (done, closed) = oneshot::channel();
+        if self.jobs.send(Job::Close(done)).is_ok() {
+            let _ = closed.await;
+        }
+    }
+
     async fn send<T>(
         &self,
         job: Job,
@@ -134,13 +150,15 @@ impl Writer {
     }
 }
 
-async fn run_batch(conn: &mut SqliteConnection, jobs: Vec<Job>) {
-    let (mut interactions, mut plans) = (Vec::new(), Vec::new());
+/// Runs a batch; returns the acknowledgements of the closes asked for in it.
+async fn run_batch(conn: &mut SqliteConnection, jobs: Vec<Job>) -> Vec<oneshot::Sender<()>> {
+    let (mut interactions, mut plans, mut closed) = (Vec::new(), Vec::new(), Vec::new());
     for job in jobs {
         match job {
             Job::Run(run) => run(conn).await,
             Job::Interaction(row, done) => interactions.push((row, done)),
             Job::Plan(row, done) => plans.push((row, done)),
+            Job::Close(done) => closed.push(done),
         }
     }
     if !interactions.is_empty() {
@@ -149,6 +167,7 @@ async fn run_batch(conn: &mut SqliteConnection, jobs: Vec<Job>) {
     if !plans.is_empty() {
         store_plans(conn, plans).await;
     }
+    closed
 }
 
 fn interaction_key(r: &InteractionRow) -> (i64, i64, i64) {
@@ -412,5 +431,24 @@ mod tests {
             .await
             .unwrap();
         assert_eq!(n, 3);
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn closing_stores_what_was_queued_and_refuses_what_comes_after() {
+        let dir = tempfile::tempdir().unwrap();
+        let (pool, writer, _, pid) = one_participant(dir.path()).await;
+        let w = writer.clone();
+        let queued = tokio::spawn(async move { w.insert_plan(plan_row(pid, 1, "d")).await });
+        tokio::task::yield_now().await;
+        writer.close().await;
+        // Either stored before the close or refused; never lost after an answer.
+        let stored = plan::get(&pool, pid, 1, 1).await.unwrap();
+        match queued.await.unwrap() {
+            Ok(p) => assert_eq!(Some(p), stored),
+            Err(e) => assert!(matches!(e, sqlx::Error::PoolClosed), "{e}"),
+        }
+        let err = writer.insert_plan(plan_row(pid, 2, "d")).await.unwrap_err();
+        assert!(matches!(err, sqlx::Error::PoolClosed), "{err}");
+        assert!(plan::get(&pool, pid, 1, 2).await.unwrap().is_none());
     }
 }

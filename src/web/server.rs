@@ -242,6 +242,7 @@ impl RunningServer {
             Ok(())
         })
         .await??;
+        self.state.writer.close().await;
         self.state.pool.close().await;
         Ok(())
     }
