@@ -61,18 +61,12 @@ pub async fn checkpoints(pool: SqlitePool, every: Duration) {
     }
 }
 
-/// A write transaction that takes SQLite's write lock at once (`begin immediate`).
+/// A write transaction on `conn` that takes SQLite's write lock at once (`begin immediate`).
 ///
 /// A deferred transaction that reads before it writes fails with "database is locked" when
-/// another connection writes in between, whatever the busy timeout; an immediate one waits.
+/// another connection (the experimenter's, on the pool) writes in between, whatever the busy
+/// timeout; an immediate one waits.
 pub async fn begin_write(
-    pool: &SqlitePool,
-) -> sqlx::Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
-    pool.begin_with("begin immediate").await
-}
-
-/// [`begin_write`] on one connection (the [`writer::Writer`]'s).
-pub async fn begin_write_on(
     conn: &mut sqlx::SqliteConnection,
 ) -> sqlx::Result<sqlx::Transaction<'_, sqlx::Sqlite>> {
     sqlx::Connection::begin_with(conn, "begin immediate").await

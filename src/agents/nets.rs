@@ -147,8 +147,10 @@ fn add_product_plain(y: &mut [f32], x: &[f32], w: &[f32]) {
     }
 }
 
-/// [`add_product_plain`] compiled for AVX2 with fused multiply-adds (the default build
-/// targets the baseline x86-64, whose 4-wide SSE made planning 14% of a loaded server's CPU).
+/// [`add_product_plain`] compiled with AVX2 (and FMA) enabled: 8 floats a step where the
+/// default build, for the baseline x86-64, uses 4-wide SSE (planning was then 14% of a loaded
+/// server's CPU). Rust does not fuse `a * b + c` on its own, so the sums round as in the plain
+/// version.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn add_product_avx2(y: &mut [f32], x: &[f32], w: &[f32]) {

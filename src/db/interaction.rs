@@ -188,16 +188,3 @@ pub async fn for_replay(
     .fetch_all(db)
     .await
 }
-
-/// Previous hiding place / block of a participant in a block (the latest stored choice).
-pub async fn last_choice(
-    db: impl SqliteExecutor<'_>,
-    participant_id: i64,
-    block: i64,
-) -> sqlx::Result<Option<f64>> {
-    sqlx::query_scalar("select choice from interaction where participant_id = ? and block = ? order by idx desc limit 1")
-        .bind(participant_id)
-        .bind(block)
-        .fetch_optional(db)
-        .await
-}

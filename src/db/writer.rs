@@ -9,11 +9,10 @@
 //! asked for concurrently (each request waits for its own), so any order among them is one
 //! the requests could have met anyway.
 
+use std::collections::{HashMap, HashSet};
 use std::future::Future;
 use std::path::Path;
 use std::pin::Pin;
-
-use std::collections::HashMap;
 
 use anyhow::Context;
 use sqlx::{ConnectOptions, SqliteConnection};
@@ -101,7 +100,7 @@ impl Writer {
 
     /// Runs `f` on the writing connection after the writes queued before it; returns its
     /// result. `f` commits what it writes (one statement commits on its own; several go in a
-    /// transaction `f` begins with [`super::begin_write_on`]).
+    /// transaction `f` begins with [`super::begin_write`]).
     pub async fn run<T, F>(&self, f: F) -> sqlx::Result<T>
     where
         T: Send + 'static,
@@ -183,7 +182,7 @@ async fn store_interactions(
         Ok(stored) => {
             // The same interaction twice in a batch (a choice sent twice at once): the first
             // stored it, the second finds it stored, as it would one after the other.
-            let mut stored: std::collections::HashSet<_> = stored.into_iter().collect();
+            let mut stored: HashSet<_> = stored.into_iter().collect();
             for (row, done) in jobs {
                 let _ = done.send(Ok(stored.remove(&interaction_key(&row))));
             }

@@ -476,7 +476,7 @@ async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<()
         .writer
         .run(move |c| {
             Box::pin(async move {
-                let mut tx = crate::db::begin_write_on(c).await?;
+                let mut tx = crate::db::begin_write(c).await?;
                 advance_in(&mut tx, &p, next).await?;
                 tx.commit().await
             })
@@ -725,7 +725,7 @@ pub async fn submit_choice(
                 .writer
                 .run(move |c| {
                     Box::pin(async move {
-                        let mut tx = crate::db::begin_write_on(c).await?;
+                        let mut tx = crate::db::begin_write(c).await?;
                         let stored = interaction::insert(&mut *tx, &to_store).await?;
                         if stored {
                             advance_in(&mut tx, &who, next).await?;
