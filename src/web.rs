@@ -127,16 +127,11 @@ impl ParticipantCache {
         Ok(row)
     }
 
-    /// Drops the participant `code` (or everyone, for `None`) after a write of their row.
-    pub fn forget(&self, code: Option<&str>) {
+    /// Drops the participant `code` after a write of their row.
+    pub fn forget(&self, code: &str) {
         let mut inner = self.inner.lock().expect("participant cache lock");
         inner.0 += 1;
-        match code {
-            Some(code) => {
-                inner.1.remove(code);
-            }
-            None => inner.1.clear(),
-        }
+        inner.1.remove(code);
     }
 }
 

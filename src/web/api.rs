@@ -67,7 +67,7 @@ pub async fn get_participant(
             .writer
             .run(move |c| Box::pin(async move { crate::db::participant::touch(c, id, now).await }))
             .await?;
-        state.participants.forget(Some(&p.code));
+        state.participants.forget(&p.code);
     }
     Ok(Json(service::view(&state, &p).await?))
 }

@@ -151,7 +151,7 @@ pub async fn exclude_participant(
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no participant {code:?}")))?;
     participant::set_excluded(&state.pool, p.id, req.excluded).await?;
-    state.participants.forget(Some(&code));
+    state.participants.forget(&code);
     Ok(Json(
         participant::by_code(&state.pool, &code)
             .await?

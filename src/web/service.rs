@@ -267,7 +267,7 @@ async fn set_token(state: &AppState, p: &ParticipantRow, hash: &str) -> sqlx::Re
         .writer
         .run(move |c| Box::pin(async move { participant::set_token(c, id, &hash).await }))
         .await?;
-    state.participants.forget(Some(&p.code));
+    state.participants.forget(&p.code);
     Ok(())
 }
 
@@ -437,7 +437,7 @@ async fn ensure_plan(
             .collect::<anyhow::Result<_>>()?;
         let seed = state.config.seed ^ ((p.id as u64) << 20) ^ ((block as u64) << 16) ^ idx as u64;
         let updates = planner.updates();
-        // A forward pass of small networks: cheap, but kept off the async workers anyway.
+        // About 0.1 ms, yet off the async workers: inline measured slower under load (README).
         let plan: Plan = tokio::task::spawn_blocking(move || {
             let mut rng = StdRng::seed_from_u64(seed);
             planner.plan(
@@ -482,7 +482,7 @@ async fn advance(state: &AppState, p: &ParticipantRow, next: Phase) -> Result<()
             })
         })
         .await?;
-    state.participants.forget(Some(&code));
+    state.participants.forget(&code);
     Ok(())
 }
 
@@ -735,7 +735,7 @@ pub async fn submit_choice(
                     })
                 })
                 .await?;
-            state.participants.forget(Some(&p.code));
+            state.participants.forget(&p.code);
             stored
         }
         // One statement commits on its own.
