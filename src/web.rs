@@ -6,6 +6,7 @@ pub mod dashboard;
 pub mod error;
 pub mod manage;
 pub mod pages;
+pub mod plays;
 pub mod server;
 pub mod service;
 
@@ -60,6 +61,8 @@ pub struct AppState {
     pub studies: Arc<RwLock<HashMap<i64, Arc<StudyRow>>>>,
     /// The participants by code, as the participant flow reads them.
     pub participants: Arc<ParticipantCache>,
+    /// Where each participant is in their block (read once, then kept).
+    pub plays: Arc<plays::Plays>,
     /// The robots of each study, by study id.
     pub agents: Arc<RwLock<HashMap<i64, StudyAgents>>>,
     /// Settings.

@@ -131,11 +131,8 @@ pub async fn submit_choice(
     ApiJson(body): ApiJson<ChoiceRequest>,
 ) -> Result<Json<Chosen>, ApiError> {
     let p = service::authorize(&state, &code, &headers).await?;
-    let submitted = service::submit_choice(&state, &p, body).await?;
-    Ok(Json(Chosen {
-        state: service::view_after(&state, &submitted).await?,
-        result: submitted.result,
-    }))
+    let (result, state) = service::submit_choice(&state, &p, body).await?;
+    Ok(Json(Chosen { result, state }))
 }
 
 /// Unknown routes get a JSON 404.

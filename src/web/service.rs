@@ -11,8 +11,9 @@ use subtle::ConstantTimeEq;
 
 use super::AppState;
 use super::error::ApiError;
-use crate::agents::{Mode, Plan};
-use crate::db::interaction::{self, InteractionRow, Progress};
+use super::plays::{Play, RECENT};
+use crate::agents::{Interaction, Mode, Plan};
+use crate::db::interaction::{self, InteractionRow};
 use crate::db::now_ms;
 use crate::db::participant::{self, NewParticipant, ParticipantRow};
 use crate::db::plan::{self, PlanRow};
@@ -324,14 +325,37 @@ fn block_size(s: &StudyRow, block: u8) -> i64 {
 
 /// The participant's state, making (and storing) the robot's plan of the current interaction.
 pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, ApiError> {
-    view_at(state, p, None).await
+    if phase_of(p)?.block().is_none() {
+        return view_at(state, p, &mut None).await;
+    }
+    let mut slot = state.plays.lock(p.id).await;
+    let view = view_at(state, p, &mut slot).await;
+    if view.is_err() {
+        *slot = None;
+    }
+    view
 }
 
-/// [`view`], given the participant's progress in the current block when the caller knows it.
+/// The participant's play of `block`: the one held, or read from the database.
+async fn current_play<'a>(
+    state: &AppState,
+    slot: &'a mut Option<Play>,
+    participant_id: i64,
+    block: i64,
+) -> Result<&'a mut Play, ApiError> {
+    if slot.as_ref().is_none_or(|play| play.block != block) {
+        let (progress, plan) =
+            interaction::progress_and_plan(&state.pool, participant_id, block, None).await?;
+        *slot = Some(Play::read(block, progress, plan));
+    }
+    Ok(slot.as_mut().expect("just read"))
+}
+
+/// [`view`] with the participant's play locked by the caller.
 async fn view_at(
     state: &AppState,
     p: &ParticipantRow,
-    known: Option<Progress>,
+    slot: &mut Option<Play>,
 ) -> Result<StateView, ApiError> {
     let study = state.study(p.study_id).await?;
     let game = game_of(&study)?;
@@ -359,42 +383,56 @@ async fn view_at(
         v.completion_url = Some(format!("{url}{code}"));
     }
     let Some(block) = phase.block() else {
+        *slot = None;
         return Ok(v);
     };
-    // Right after a choice the next plan is almost never made yet: skip looking for it.
-    let (progress, stored) = match known {
-        Some(progress) => (progress, None),
-        None => interaction::progress_and_plan(&state.pool, p.id, block as i64, None).await?,
-    };
-    let idx = progress.done + 1;
+    let play = current_play(state, slot, p.id, block as i64).await?;
+    let progress = play.progress;
     v.block = Some(block);
-    v.interaction = Some(idx);
+    v.interaction = Some(progress.done + 1);
     v.of = Some(block_size(&study, block));
     v.robot = Some(robot_label(block));
     if game == Game::Tag {
         v.previous_theta = progress.last_choice;
     }
-    match ensure_plan(state, &study, p, block, idx, stored).await? {
+    match ensure_plan(state, &study, p, block, play).await? {
         Ok(plan) => v.plan_digest = Some(plan.digest),
         Err(waiting) => v.waiting = Some(waiting),
     }
     Ok(v)
 }
 
-/// The stored plan of an interaction (`stored`, as the caller read it), made now if there is
-/// none; `Err(Waiting)` while the robot cannot plan yet. A plan made meanwhile by another
-/// request wins: the stored plan is what every caller gets.
+/// The stored plan of the play's next interaction, made now if there is none;
+/// `Err(Waiting)` while the robot cannot plan yet.
 async fn ensure_plan(
     state: &AppState,
     study: &StudyRow,
     p: &ParticipantRow,
     block: u8,
-    idx: i64,
-    stored: Option<PlanRow>,
+    play: &mut Play,
 ) -> Result<Result<PlanRow, Waiting>, ApiError> {
-    if let Some(plan) = stored {
-        return Ok(Ok(plan));
+    if let Some(plan) = &play.next_plan {
+        return Ok(Ok(plan.clone()));
     }
+    let row = match make_plan(state, study, p, block, play).await? {
+        Ok(row) => row,
+        Err(waiting) => return Ok(Err(waiting)),
+    };
+    let stored = state.writer.insert_plan(row).await?;
+    play.next_plan = Some(stored.clone());
+    Ok(Ok(stored))
+}
+
+/// The robot's plan of the play's next interaction, not stored yet; `Err(Waiting)` while the
+/// robot cannot plan.
+async fn make_plan(
+    state: &AppState,
+    study: &StudyRow,
+    p: &ParticipantRow,
+    block: u8,
+    play: &mut Play,
+) -> Result<Result<PlanRow, Waiting>, ApiError> {
+    let idx = play.progress.done + 1;
     let game = game_of(study)?;
     let (method, made, updates) = if block == 0 {
         ("scripted".to_string(), game.scripted_plan(), 0)
@@ -416,25 +454,24 @@ async fn ensure_plan(
                 progress,
             }));
         };
-        // The latent needs a full history; before there is one it is zeros, and no query.
-        let k = planner.history_len() as i64;
-        let rows = if k > 0 && idx > k {
-            interaction::recent_with_plans(&state.pool, p.id, block as i64, k).await?
+        // The latent needs a full history; before there is one it is zeros.
+        let k = planner.history_len();
+        let history = if k > 0 && idx > k as i64 {
+            match play.last(k) {
+                Some(history) => history,
+                None => {
+                    let keep = RECENT.max(k);
+                    let recent = stored_recent(state, p.id, block as i64, keep).await?;
+                    let history = recent[recent.len().saturating_sub(k)..].to_vec();
+                    if keep == RECENT {
+                        play.recent = Some(recent.into());
+                    }
+                    history
+                }
+            }
         } else {
             Vec::new()
         };
-        let history: Vec<_> = rows
-            .iter()
-            .map(|(states, actions, rewards)| {
-                let parse =
-                    |s: &str| serde_json::from_str::<Vec<f32>>(s).map_err(anyhow::Error::from);
-                Ok(Game::interaction(
-                    &parse(states)?,
-                    &parse(actions)?,
-                    &parse(rewards)?,
-                ))
-            })
-            .collect::<anyhow::Result<_>>()?;
         let seed = state.config.seed ^ ((p.id as u64) << 20) ^ ((block as u64) << 16) ^ idx as u64;
         let updates = planner.updates();
         // About 0.1 ms, yet off the async workers: inline measured slower under load (README).
@@ -464,7 +501,28 @@ async fn ensure_plan(
         updates: updates as i64,
         created_ms: now_ms(),
     };
-    Ok(Ok(state.writer.insert_plan(row).await?))
+    Ok(Ok(row))
+}
+
+/// The last `n` interactions of a block as stored, oldest first, as the agent sees them.
+async fn stored_recent(
+    state: &AppState,
+    participant_id: i64,
+    block: i64,
+    n: usize,
+) -> Result<Vec<Interaction>, ApiError> {
+    let rows = interaction::recent_with_plans(&state.pool, participant_id, block, n as i64).await?;
+    let parse = |s: &str| serde_json::from_str::<Vec<f32>>(s).map_err(anyhow::Error::from);
+    Ok(rows
+        .iter()
+        .map(|(states, actions, rewards)| {
+            Ok(Game::interaction(
+                &parse(states)?,
+                &parse(actions)?,
+                &parse(rewards)?,
+            ))
+        })
+        .collect::<anyhow::Result<_>>()?)
 }
 
 /// Moves a participant to `next`, assigning the order of the robots on entering block 1 and a
@@ -617,23 +675,35 @@ pub fn result_view(game: Game, row: &InteractionRow, plan: &PlanRow) -> ResultVi
     }
 }
 
-/// What a stored choice answers, and where the participant is afterwards.
-pub struct Submitted {
-    /// The robot's path and the measures.
-    pub result: ResultView,
-    /// The participant after the choice.
-    pub participant: ParticipantRow,
-    /// Their progress in the block, unless the choice ended it (or was a resubmission).
-    pub progress: Option<Progress>,
-}
-
 /// `choices`: checks the choice, scores the stored plan, stores the interaction once, moves
-/// the participant on, and hands the interaction to the robot's learner.
+/// the participant on, and hands the interaction to the robot's learner. Answers the result
+/// and the participant's state afterwards.
 pub async fn submit_choice(
     state: &AppState,
     p: &ParticipantRow,
     req: ChoiceRequest,
-) -> Result<Submitted, ApiError> {
+) -> Result<(ResultView, StateView), ApiError> {
+    let mut slot = state.plays.lock(p.id).await;
+    let answer = async {
+        let (result, p) = choose(state, p, req, &mut slot).await?;
+        Ok((result, view_at(state, &p, &mut slot).await?))
+    }
+    .await;
+    if answer.is_err() {
+        // Read the block again next time rather than trust what a failed request left.
+        *slot = None;
+    }
+    answer
+}
+
+/// [`submit_choice`] up to the stored result, with the participant's play locked; answers the
+/// participant as they are afterwards.
+async fn choose(
+    state: &AppState,
+    p: &ParticipantRow,
+    req: ChoiceRequest,
+    slot: &mut Option<Play>,
+) -> Result<(ResultView, ParticipantRow), ApiError> {
     let study = state.study(p.study_id).await?;
     let game = game_of(&study)?;
     let choice = parse_choice(game, &req)?;
@@ -643,19 +713,15 @@ pub async fn submit_choice(
         return Err(ApiError::Unprocessable(ChoiceError::NotFinite.to_string()));
     }
     let block = req.block as i64;
+    let play = current_play(state, slot, p.id, block).await?;
     // Interactions are stored in order, so `done` says whether this one is stored already.
-    let (progress, plan) =
-        interaction::progress_and_plan(&state.pool, p.id, block, Some(req.interaction)).await?;
-    let again = |result| Submitted {
-        result,
-        participant: p.clone(),
-        progress: None,
-    };
+    let progress = play.progress;
     // A resubmission: the same choice gets the same answer, another one a conflict.
     if (1..=progress.done).contains(&req.interaction)
         && let Some(row) = interaction::get(&state.pool, p.id, block, req.interaction).await?
     {
-        return resubmitted(state, game, &row, choice).await.map(again);
+        let result = resubmitted(state, game, &row, choice).await?;
+        return Ok((result, p.clone()));
     }
     let phase = phase_of(p)?;
     let current = phase.block();
@@ -674,7 +740,7 @@ pub async fn submit_choice(
             req.interaction, req.block
         )));
     }
-    let plan = match ensure_plan(state, &study, p, req.block, req.interaction, plan).await? {
+    let plan = match ensure_plan(state, &study, p, req.block, play).await? {
         Ok(plan) => plan,
         Err(w) => {
             return Err(ApiError::Unavailable(format!(
@@ -717,69 +783,83 @@ pub async fn submit_choice(
     let next = (req.interaction >= block_size(&study, req.block))
         .then(|| phase.after_block())
         .flatten();
-    let stored = match next {
-        // The last interaction of a block and the move to the next phase commit together.
-        Some(next) => {
-            let (to_store, who) = (row.clone(), p.clone());
-            let stored = state
-                .writer
-                .run(move |c| {
-                    Box::pin(async move {
-                        let mut tx = crate::db::begin_write(c).await?;
-                        let stored = interaction::insert(&mut *tx, &to_store).await?;
-                        if stored {
-                            advance_in(&mut tx, &who, next).await?;
-                            tx.commit().await?;
-                        }
-                        Ok(stored)
-                    })
-                })
-                .await?;
-            state.participants.forget(&p.code);
-            stored
+    let learned = Game::interaction(&states, &plan.actions(), &scored.rewards);
+    let learner = match block {
+        0 => None,
+        _ => {
+            let arm = p.arm.as_deref().and_then(Arm::parse).ok_or_else(|| {
+                ApiError::Internal(anyhow::anyhow!("a participant in a block without an order"))
+            })?;
+            state.learner(study.id, arm.method(req.block))
         }
-        // One statement commits on its own.
-        None => state.writer.insert_interaction(row.clone()).await?,
     };
-    if !stored {
-        // A concurrent duplicate won the race: answer as for a resubmission.
+    // The next interaction's plan is made before the choice is stored and queued with it, so
+    // that both are written in one turn of the writer (interactions before plans).
+    if play.recent.is_none() && block > 0 {
+        // Read now, while the database holds what the play does.
+        play.recent = Some(stored_recent(state, p.id, block, RECENT).await?.into());
+    }
+    play.stored(row.choice, learned.clone());
+    let (stored, planned) = match next {
+        Some(next) => (finish_block(state, &row, p, next).await, None),
+        None => match make_plan(state, &study, p, req.block, play).await? {
+            Ok(next_plan) => {
+                let (stored, planned) = tokio::join!(
+                    state.writer.insert_interaction(row.clone()),
+                    state.writer.insert_plan(next_plan)
+                );
+                (stored, Some(planned))
+            }
+            Err(_) => (state.writer.insert_interaction(row.clone()).await, None),
+        },
+    };
+    if !stored? {
+        // Stored meanwhile by someone not holding the lock: answer as for a resubmission,
+        // and read the block again next time.
+        *slot = None;
         let stored = interaction::get(&state.pool, p.id, block, req.interaction)
             .await?
             .expect("the conflicting row exists");
-        return resubmitted(state, game, &stored, choice).await.map(again);
+        let result = resubmitted(state, game, &stored, choice).await?;
+        return Ok((result, reload(state, p).await?));
     }
-    if block > 0 {
-        let arm = p.arm.as_deref().and_then(Arm::parse).ok_or_else(|| {
-            ApiError::Internal(anyhow::anyhow!("a participant in a block without an order"))
-        })?;
-        if let Some(learner) = state.learner(study.id, arm.method(req.block)) {
-            learner.observe(
-                p.id as u64,
-                Game::interaction(&states, &plan.actions(), &scored.rewards),
-            );
-        }
+    // Told before the plan's outcome: a failed plan write must not lose the interaction.
+    if let Some(learner) = &learner {
+        learner.observe(p.id as u64, learned);
     }
-    let result = result_view(game, &row, &plan);
-    Ok(match next {
-        Some(_) => Submitted {
-            result,
-            participant: reload(state, p).await?,
-            progress: None,
-        },
-        None => Submitted {
-            result,
-            participant: p.clone(),
-            progress: Some(Progress {
-                done: req.interaction,
-                last_choice: Some(row.choice),
-            }),
-        },
-    })
+    play.next_plan = planned.transpose()?;
+    let p = match next {
+        Some(_) => reload(state, p).await?,
+        None => p.clone(),
+    };
+    Ok((result_view(game, &row, &plan), p))
 }
 
-/// The state after a choice: [`view`] from what the choice already knows.
-pub async fn view_after(state: &AppState, s: &Submitted) -> Result<StateView, ApiError> {
-    view_at(state, &s.participant, s.progress).await
+/// Stores the last interaction of a block and moves the participant on, in one transaction;
+/// false when the interaction was stored already.
+async fn finish_block(
+    state: &AppState,
+    row: &InteractionRow,
+    p: &ParticipantRow,
+    next: Phase,
+) -> sqlx::Result<bool> {
+    let (row, who) = (row.clone(), p.clone());
+    let stored = state
+        .writer
+        .run(move |c| {
+            Box::pin(async move {
+                let mut tx = crate::db::begin_write(c).await?;
+                let stored = interaction::insert(&mut *tx, &row).await?;
+                if stored {
+                    advance_in(&mut tx, &who, next).await?;
+                    tx.commit().await?;
+                }
+                Ok(stored)
+            })
+        })
+        .await;
+    state.participants.forget(&p.code);
+    stored
 }
 
 async fn resubmitted(

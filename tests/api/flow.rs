@@ -260,3 +260,90 @@ async fn the_entry_page_embeds_the_entry_ids_safely() {
         .unwrap();
     assert_eq!(res.headers()["content-type"], "text/javascript");
 }
+
+/// What the server keeps of a participant's block: progress and the interactions it plans
+/// from, against the same read from the database.
+async fn kept_and_stored(
+    app: &TestApp,
+    code: &str,
+) -> (Option<(i64, Option<f64>)>, Option<usize>, bool) {
+    use rili::web::plays::RECENT;
+    let server = app.server.as_ref().unwrap();
+    let pool = &server.state.pool;
+    let p = rili::db::participant::by_code(pool, code)
+        .await
+        .unwrap()
+        .unwrap();
+    let slot = server.state.plays.lock(p.id).await;
+    let Some(play) = slot.as_ref() else {
+        return (None, None, false);
+    };
+    let (stored, _) = rili::db::interaction::progress_and_plan(pool, p.id, play.block, None)
+        .await
+        .unwrap();
+    assert_eq!(play.progress, stored, "progress");
+    let Some(kept) = play.last(RECENT) else {
+        return (Some((stored.done, stored.last_choice)), None, false);
+    };
+    let rows = rili::db::interaction::recent_with_plans(pool, p.id, play.block, RECENT as i64)
+        .await
+        .unwrap();
+    let parse = |s: &str| serde_json::from_str::<Vec<f32>>(s).unwrap();
+    let from_db: Vec<_> = rows
+        .iter()
+        .map(|(s, a, r)| rili::study::Game::interaction(&parse(s), &parse(a), &parse(r)))
+        .collect();
+    let kept_len = kept.len();
+    (
+        Some((stored.done, stored.last_choice)),
+        Some(kept_len),
+        kept == from_db,
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_block_kept_in_memory_is_the_block_stored() {
+    let app = TestApp::spawn().await;
+    let (p, _) = app.enter("tag", json!({})).await;
+    let mut state = app.start_playing(&p).await;
+    let mut seen = Vec::new();
+    for i in 1..=5 {
+        let body = TestApp::choice_for(&state, 1.0);
+        let (s, v) = app.call(&p, "choices", body.clone()).await;
+        assert_eq!(s, 200, "{v}");
+        state = v["state"].clone();
+        match i {
+            // A resubmission and a reload change nothing kept.
+            2 => {
+                let (s, _) = app.call(&p, "choices", body).await;
+                assert_eq!(s, 200);
+                assert_eq!(app.state(&p).await, state);
+            }
+            // As after a restart: the block is read again from the database mid-way.
+            3 => {
+                let server = app.server.as_ref().unwrap();
+                let id = rili::db::participant::by_code(&server.state.pool, &p.code)
+                    .await
+                    .unwrap()
+                    .unwrap()
+                    .id;
+                *server.state.plays.lock(id).await = None;
+                assert_eq!(app.state(&p).await, state);
+            }
+            _ => {}
+        }
+        let (progress, kept, same) = kept_and_stored(&app, &p.code).await;
+        assert_eq!(progress.map(|p| p.0), Some(i), "after choice {i}");
+        seen.push((kept, same));
+    }
+    // Kept from the start; after the re-read not known until the next choice reads it.
+    assert_eq!(
+        &seen[..3].iter().map(|s| s.0).collect::<Vec<_>>(),
+        &[Some(1), Some(2), None]
+    );
+    assert_eq!(seen[3..], [(Some(4), true), (Some(5), true)], "{seen:?}");
+    assert!(
+        seen.iter().all(|(kept, same)| kept.is_none() || *same),
+        "{seen:?}"
+    );
+}

@@ -127,3 +127,30 @@ async fn a_shutdown_during_pretraining_stops_it_and_saves_nothing() {
     let stem = rili::web::server::agent_stem(dir.path(), "blocks", Method::Rili);
     assert!(!stem.with_extension("ckpt").exists());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_second_server_on_the_same_data_directory_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
+    let (p, _) = app.enter("tag", json!({})).await;
+    let state = app.start_playing(&p).await;
+    let (s, _) = app
+        .call(&p, "choices", TestApp::choice_for(&state, 1.0))
+        .await;
+    assert_eq!(s, 200);
+    let err = rili::web::server::start(options(dir.path().to_path_buf()))
+        .await
+        .err()
+        .expect("a second server does not start");
+    assert!(
+        format!("{err:#}").contains("another rili server is using this data directory"),
+        "{err:#}"
+    );
+    // The first one serves on, with what it stored.
+    assert_eq!(app.state(&p).await["interaction"], 2);
+    app.stop().await;
+    // Once it has stopped, the directory is free again.
+    let mut again = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
+    assert_eq!(again.state(&p).await["interaction"], 2);
+    again.stop().await;
+}
