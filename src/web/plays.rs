@@ -3,8 +3,8 @@
 //! A participant's requests that touch their block take the participant's lock for as long as
 //! they read and write it, so what a [`Play`] holds is what the database holds: interactions
 //! and plans are written only under that lock, and both are never changed once written. A
-//! request that fails leaves the slot empty ([`Slot::take`] without putting back), and the
-//! next one reads the block from the database again.
+//! request whose read or write fails empties the slot, and the next one reads the block from
+//! the database again.
 
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Arc, Mutex};

@@ -330,7 +330,7 @@ pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, Api
     }
     let mut slot = state.plays.lock(p.id).await;
     let view = view_at(state, p, &mut slot).await;
-    if view.is_err() {
+    if matches!(view, Err(ApiError::Internal(_))) {
         *slot = None;
     }
     view
@@ -689,8 +689,9 @@ pub async fn submit_choice(
         Ok((result, view_at(state, &p, &mut slot).await?))
     }
     .await;
-    if answer.is_err() {
-        // Read the block again next time rather than trust what a failed request left.
+    // A read or write that failed may have left the play ahead of the database: read the
+    // block again next time. Refusals (4xx, 503) are decided before anything changes.
+    if matches!(answer, Err(ApiError::Internal(_))) {
         *slot = None;
     }
     answer

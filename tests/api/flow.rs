@@ -313,10 +313,19 @@ async fn the_block_kept_in_memory_is_the_block_stored() {
         assert_eq!(s, 200, "{v}");
         state = v["state"].clone();
         match i {
-            // A resubmission and a reload change nothing kept.
+            // A resubmission, a reload and refused choices change nothing kept.
             2 => {
-                let (s, _) = app.call(&p, "choices", body).await;
+                let (s, _) = app.call(&p, "choices", body.clone()).await;
                 assert_eq!(s, 200);
+                assert_eq!(app.state(&p).await, state);
+                let mut ahead = body.clone();
+                ahead["interaction"] = json!(i + 2);
+                let mut too_far = TestApp::choice_for(&state, 1.0);
+                too_far["theta"] = json!(state["previous_theta"].as_f64().unwrap() + 3.0);
+                for bad in [ahead, too_far] {
+                    let (s, v) = app.call(&p, "choices", bad).await;
+                    assert!(s == 409 || s == 422, "{s} {v}");
+                }
                 assert_eq!(app.state(&p).await, state);
             }
             // As after a restart: the block is read again from the database mid-way.
