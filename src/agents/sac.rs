@@ -9,7 +9,9 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::rngs::StdRng;
 
-use super::nets::{Activation, Mlp, PlainMlp, fast_tanh, fast_tanh_f32, matrix, normal};
+use super::nets::{
+    Activation, Mlp, PlainMlp, fast_tanh, fast_tanh_f32, matrix, normal, normal_vec,
+};
 
 /// ln(2π) / 2, the constant of the Gaussian log-density.
 const HALF_LN_TAU: f32 = 0.918_938_5;
@@ -228,7 +230,14 @@ impl Sac {
     }
 
     /// One critic step, one actor step and one target update on `batch`.
+    ///
+    /// With [`parallel`] on, the batch is split in two halves whose losses and gradients are
+    /// computed on two threads and summed ([`Sac::update_split`]): the same update to float
+    /// rounding, not bit for bit.
     pub fn update(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+        if parallel() && batch.rewards.len() >= 2 {
+            return self.update_split(batch, rng);
+        }
         let n = batch.rewards.len();
         let (od, ad) = (self.obs_dim, self.action_dim);
         let s = &self.settings;
@@ -286,6 +295,110 @@ impl Sac {
         actor
     }
 
+    /// [`Sac::update`] on two threads: each takes half of the rows through the actor, the
+    /// critics' loss and the actor's loss (each half's sum divided by the whole batch's size),
+    /// and the halves' gradients are added before each Adam step. The noise is drawn as the
+    /// one-thread update draws it, and the TD targets come from both halves' actor heads.
+    fn update_split(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+        let n = batch.rewards.len();
+        let (od, ad) = (self.obs_dim, self.action_dim);
+        let half = n / 2;
+        let parts = [(0, half), (half, n - half)];
+        let noise_next = normal_vec(n * ad, rng);
+        let noise_now = normal_vec(n * ad, rng);
+        let rows = |m: &[f32], w: usize, (from, len): (usize, usize)| {
+            m[from * w..(from + len) * w].to_vec()
+        };
+        let device = self.device.clone();
+        let obs: Vec<Tensor<2>> = parts
+            .iter()
+            .map(|&(from, len)| matrix(rows(&batch.obs, od, (from, len)), len, od, &device))
+            .collect();
+
+        // Each half's graph starts from leaves of its own (the same weights and parameter ids):
+        // two graphs that share a leaf are merged by burn, and two threads merging them
+        // deadlocked.
+        let actors = [own_leaves(&self.actor), own_leaves(&self.actor)];
+        let critics = [own_leaves(&self.critics), own_leaves(&self.critics)];
+
+        // The actor's heads, with a graph, half by half.
+        let [(m0, l0), (m1, l1)] = on_two_threads(|i| actors[i].heads(obs[i].clone()));
+
+        // TD targets without any graph, as in the one-thread update.
+        let (next_rows, extra) = next_rows(batch, od);
+        let actor_now = self.actor.valid();
+        let mut next_mean = Tensor::cat(vec![m0.clone().inner(), m1.clone().inner()], 0);
+        let mut next_log_std = Tensor::cat(vec![l0.clone().inner(), l1.clone().inner()], 0);
+        if !extra.is_empty() {
+            let k = extra.len() / od;
+            let (m, l) = actor_now.heads(matrix(extra, k, od, &self.inner));
+            next_mean = Tensor::cat(vec![next_mean, m], 0);
+            next_log_std = Tensor::cat(vec![next_log_std, l], 0);
+        }
+        let next_rows = Tensor::<1, Int>::from_data(TensorData::new(next_rows, [n]), &self.inner);
+        let next_mean = next_mean.select(0, next_rows.clone());
+        let next_log_std = next_log_std.select(0, next_rows);
+        let s = &self.settings;
+        let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
+        let (a2, log_pi2) = actor_now.squash(
+            next_mean,
+            next_log_std,
+            matrix(noise_next, n, ad, &self.inner),
+        );
+        let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
+        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
+        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
+        let y = rewards + soft.mul_scalar(s.gamma);
+
+        // The critics' step: Σ_j mean((Q_j − y)²), each half's share.
+        let scale = 1.0 / n as f32;
+        let [(c0, g0), (c1, g1)] = on_two_threads(|i| {
+            let (from, len) = parts[i];
+            let actions = matrix(rows(&batch.actions, ad, parts[i]), len, ad, &device);
+            let y = Tensor::from_inner(y.clone().narrow(0, from, len));
+            let (q1, q2) = critics[i].forward(obs[i].clone(), actions);
+            let loss = ((q1 - y.clone()).powi_scalar(2).sum() + (q2 - y).powi_scalar(2).sum())
+                .mul_scalar(scale);
+            let value = loss.clone().into_scalar::<f32>();
+            (
+                value,
+                GradientsParams::from_grads(loss.backward(), &critics[i]),
+            )
+        });
+        let grads = add_grads(&self.critics, g0, g1);
+        self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
+
+        // The actor's step through the updated critics, whose weights stay out of it.
+        let fixed = [
+            own_leaves(&self.critics).no_grad(),
+            own_leaves(&self.critics).no_grad(),
+        ];
+        let alpha = s.alpha;
+        let heads = [(m0, l0), (m1, l1)];
+        let [(a0, ga0), (a1, ga1)] = on_two_threads(|i| {
+            let (from, len) = parts[i];
+            let (mean, log_std) = heads[i].clone();
+            let eps = matrix(rows(&noise_now, ad, (from, len)), len, ad, &device);
+            let (a, log_pi) = actors[i].squash(mean, log_std, eps);
+            let (q1, q2) = fixed[i].forward(obs[i].clone(), a);
+            let loss = (log_pi.mul_scalar(alpha) - q1.min_pair(q2))
+                .sum()
+                .mul_scalar(scale);
+            let value = loss.clone().into_scalar::<f32>();
+            (
+                value,
+                GradientsParams::from_grads(loss.backward(), &actors[i]),
+            )
+        });
+        let grads = add_grads(&self.actor, ga0, ga1);
+        self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
+        self.target = polyak(self.target.clone(), &self.critics, s.tau);
+        SacLosses {
+            critic: c0 + c1,
+            actor: a0 + a1,
+        }
+    }
+
     /// Both target critics' values of `x` (no graph), side by side with [`parallel`] on.
     fn target_values(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let (q1, q2) = (&self.target.q1, &self.target.q2);
@@ -301,10 +414,8 @@ impl Sac {
         }
     }
 
-    /// The critics' loss `Σ_j mean((Q_j(x) − y)²)` and its gradients.
-    ///
-    /// The two critics' terms share no parameter, so with [`parallel`] on, the second one's
-    /// forward and backward run on a second thread; the gradients are the same either way.
+    /// The critics' loss `Σ_j mean((Q_j(x) − y)²)` and its gradients (each critic's term with
+    /// a backward pass of its own: they share no parameter).
     fn critic_grads(&self, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
         let term = |q: &Mlp, x: Tensor<2>, y: Tensor<2>| {
             let loss = (q.forward(x) - y).powi_scalar(2).mean();
@@ -312,16 +423,7 @@ impl Sac {
             (value, GradientsParams::from_grads(loss.backward(), q))
         };
         let (q1, q2) = (&self.critics.q1, &self.critics.q2);
-        let ((l1, mut g1), (l2, g2)) = if parallel() {
-            std::thread::scope(|scope| {
-                let (x2, y2) = (x.clone(), y.clone());
-                let second = scope.spawn(move || term(q2, x2, y2));
-                let first = term(q1, x, y);
-                (first, second.join().expect("the second critic's thread"))
-            })
-        } else {
-            (term(q1, x.clone(), y.clone()), term(q2, x, y))
-        };
+        let ((l1, mut g1), (l2, g2)) = (term(q1, x.clone(), y.clone()), term(q2, x, y));
         let mut merge = MergeGrads {
             from: g2,
             into: &mut g1,
@@ -345,9 +447,60 @@ impl ModuleVisitor for MergeGrads<'_> {
     }
 }
 
+/// Adds one set of a module's gradients to another, parameter by parameter.
+struct AddGrads {
+    from: GradientsParams,
+    into: GradientsParams,
+}
+
+impl ModuleVisitor for AddGrads {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        match (
+            self.into.remove::<D>(param.id),
+            self.from.remove::<D>(param.id),
+        ) {
+            (Some(a), Some(b)) => self.into.register(param.id, a + b),
+            (Some(g), None) | (None, Some(g)) => self.into.register(param.id, g),
+            (None, None) => {}
+        }
+    }
+}
+
+/// `a + b` for every parameter of `module`.
+fn add_grads<M: Module>(module: &M, a: GradientsParams, b: GradientsParams) -> GradientsParams {
+    let mut add = AddGrads { from: b, into: a };
+    module.visit(&mut add);
+    add.into
+}
+
+/// The module with the same weights and parameter ids as new graph leaves (no copy).
+fn own_leaves<M: Module>(module: &M) -> M {
+    struct Leaves;
+    impl ModuleMapper for Leaves {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let grad = param.is_require_grad();
+            param.map(|t| {
+                let t = Tensor::from_inner(t.inner());
+                if grad { t.require_grad() } else { t }
+            })
+        }
+    }
+    module.clone().map(&mut Leaves)
+}
+
+/// `f(0)` on this thread and `f(1)` on a second one.
+fn on_two_threads<T: Send>(f: impl Fn(usize) -> T + Sync) -> [T; 2] {
+    std::thread::scope(|scope| {
+        let second = scope.spawn(|| f(1));
+        let first = f(0);
+        [first, second.join().expect("the second half's thread")]
+    })
+}
+
 static PARALLEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Lets each SAC update use a second thread for the second critic (off by default).
+/// Lets each SAC update use a second thread (off by default): the batch in two halves side by
+/// side ([`Sac::update`]) and the two target critics side by side.
 ///
 /// Worth it when one agent learns alone on a machine with a spare core (`rili simulate`,
 /// `rili bench update`); the study server leaves it off, as its two robots already learn on

@@ -333,26 +333,39 @@ fn the_shared_actor_pass_computes_the_plain_sac_update() {
 }
 
 #[test]
-fn the_second_critic_on_its_own_thread_gives_the_same_update() {
-    let (mut one, rng) = filled(Method::Rili, 60);
-    let mut two = filled(Method::Rili, 60).0;
-    let (mut r1, mut r2) = (rng.clone(), rng);
-    for _ in 0..3 {
-        super::sac::set_parallel(false);
-        let l1 = one.update(&mut r1);
-        super::sac::set_parallel(true);
-        let l2 = two.update(&mut r2);
-        super::sac::set_parallel(false);
-        assert_eq!(l1, l2);
-    }
-    for (m1, m2) in [
-        (params(&one.sac.actor), params(&two.sac.actor)),
-        (params(&one.sac.critics), params(&two.sac.critics)),
-        (params(&one.sac.target), params(&two.sac.target)),
-        (rili_params(&one), rili_params(&two)),
-    ] {
-        for (x, y) in m1.iter().flatten().zip(m2.iter().flatten()) {
-            assert_eq!(x.to_bits(), y.to_bits(), "{x} vs {y}");
+fn two_threads_give_the_one_thread_update_to_rounding() {
+    // The two halves' losses and gradients are summed: the same update, to float rounding.
+    let close = |x: f32, y: f32, what: &str| {
+        assert!(
+            (x - y).abs() <= 1e-4 * x.abs().max(y.abs()).max(1.0),
+            "{what}: {x} vs {y}"
+        );
+    };
+    for method in [Method::Rili, Method::Lili, Method::Sac] {
+        let (mut one, rng) = filled(method, 60);
+        let mut two = filled(method, 60).0;
+        let (mut r1, mut r2) = (rng.clone(), rng);
+        for _ in 0..3 {
+            super::sac::set_parallel(false);
+            let l1 = one.update(&mut r1).expect("ready");
+            super::sac::set_parallel(true);
+            let l2 = two.update(&mut r2).expect("ready");
+            super::sac::set_parallel(false);
+            close(l1.sac.critic, l2.sac.critic, "critic loss");
+            close(l1.sac.actor, l2.sac.actor, "actor loss");
+            assert_eq!(l1.representation.is_some(), l2.representation.is_some());
+            if let (Some(a), Some(b)) = (l1.representation, l2.representation) {
+                close(a, b, "representation loss");
+            }
+        }
+        for (m1, m2) in [
+            (params(&one.sac.actor), params(&two.sac.actor)),
+            (params(&one.sac.critics), params(&two.sac.critics)),
+            (params(&one.sac.target), params(&two.sac.target)),
+        ] {
+            for (x, y) in m1.iter().flatten().zip(m2.iter().flatten()) {
+                assert!((x - y).abs() <= 1e-5, "{method:?}: {x} vs {y}");
+            }
         }
     }
 }

@@ -33,8 +33,8 @@ pub enum What {
         /// Timed updates (after 10 untimed warm-up updates); at least 1.
         #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
         iters: u64,
-        /// Threads the update may use: 1, or 2 (the two critics side by side). Default: 2 when
-        /// the machine has two cores or more.
+        /// Threads the update may use: 1, or 2 (each SAC step's batch in two halves side by
+        /// side). Default: 2 when the machine has two cores or more.
         #[arg(long, default_value_t = super::default_threads(), value_parser = clap::value_parser!(u8).range(1..=2))]
         threads: u8,
     },
@@ -151,7 +151,7 @@ pub fn time_update(method: Method, env: EnvKind, iters: u64) -> anyhow::Result<U
     })
 }
 
-/// Threads an update uses: two with the critics side by side, times what the backend's matrix
+/// Threads an update uses: two with the SAC batch's halves side by side, times what the backend's matrix
 /// products use (one, unless built with the `threads` feature: rayon's `RAYON_NUM_THREADS`,
 /// else every core).
 fn threads() -> usize {

@@ -44,8 +44,9 @@ pub struct Opts {
     /// Learning methods: a JSON file of agent hyper-parameters (any subset of `AgentConfig`).
     #[arg(long)]
     pub agent_config: Option<PathBuf>,
-    /// Threads the learning update may use: 1, or 2 (the two critics side by side; the same
-    /// results). Default: 2 when the machine has two cores or more.
+    /// Threads the learning update may use: 1, or 2 (each SAC step's batch in two halves side
+    /// by side; the same results to float rounding, not bit for bit). Default: 2 when the
+    /// machine has two cores or more.
     #[arg(long, default_value_t = super::default_threads(), value_parser = clap::value_parser!(u8).range(1..=2))]
     pub threads: u8,
 }
