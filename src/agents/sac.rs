@@ -248,27 +248,12 @@ impl Sac {
         // the others go through the actor again, without a graph.
         let obs = matrix(batch.obs.clone(), n, od, &self.device);
         let (mean, log_std) = self.actor.heads(obs.clone());
-        let (rows, extra) = next_rows(batch, od);
-        let actor_now = self.actor.valid();
-        let (mut next_mean, mut next_log_std) = (mean.clone().inner(), log_std.clone().inner());
-        if !extra.is_empty() {
-            let k = extra.len() / od;
-            let (m, l) = actor_now.heads(matrix(extra, k, od, &self.inner));
-            next_mean = Tensor::cat(vec![next_mean, m], 0);
-            next_log_std = Tensor::cat(vec![next_log_std, l], 0);
-        }
-        let rows = Tensor::<1, Int>::from_data(TensorData::new(rows, [n]), &self.inner);
-        let next_mean = next_mean.select(0, rows.clone());
-        let next_log_std = next_log_std.select(0, rows);
-
-        // TD target without any graph: r + γ (min Q'(s', a') − α log π(a'|s')).
-        let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
-        let (a2, log_pi2) =
-            actor_now.squash(next_mean, next_log_std, normal(n, ad, rng, &self.inner));
-        let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
-        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
-        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
+        let y = Tensor::from_inner(self.td_target(
+            batch,
+            mean.clone().inner(),
+            log_std.clone().inner(),
+            normal(n, ad, rng, &self.inner),
+        ));
 
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
         let (critic, grads) = self.critic_grads(Tensor::cat(vec![obs.clone(), actions], 1), y);
@@ -325,30 +310,13 @@ impl Sac {
         let [(m0, l0), (m1, l1)] = on_two_threads(|i| actors[i].heads(obs[i].clone()));
 
         // TD targets without any graph, as in the one-thread update.
-        let (next_rows, extra) = next_rows(batch, od);
-        let actor_now = self.actor.valid();
-        let mut next_mean = Tensor::cat(vec![m0.clone().inner(), m1.clone().inner()], 0);
-        let mut next_log_std = Tensor::cat(vec![l0.clone().inner(), l1.clone().inner()], 0);
-        if !extra.is_empty() {
-            let k = extra.len() / od;
-            let (m, l) = actor_now.heads(matrix(extra, k, od, &self.inner));
-            next_mean = Tensor::cat(vec![next_mean, m], 0);
-            next_log_std = Tensor::cat(vec![next_log_std, l], 0);
-        }
-        let next_rows = Tensor::<1, Int>::from_data(TensorData::new(next_rows, [n]), &self.inner);
-        let next_mean = next_mean.select(0, next_rows.clone());
-        let next_log_std = next_log_std.select(0, next_rows);
-        let s = &self.settings;
-        let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
-        let (a2, log_pi2) = actor_now.squash(
-            next_mean,
-            next_log_std,
+        let y = self.td_target(
+            batch,
+            Tensor::cat(vec![m0.clone().inner(), m1.clone().inner()], 0),
+            Tensor::cat(vec![l0.clone().inner(), l1.clone().inner()], 0),
             matrix(noise_next, n, ad, &self.inner),
         );
-        let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
-        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
-        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        let y = rewards + soft.mul_scalar(s.gamma);
+        let s = &self.settings;
 
         // The critics' step: Σ_j mean((Q_j − y)²), each half's share.
         let scale = 1.0 / n as f32;
@@ -397,6 +365,41 @@ impl Sac {
             critic: c0 + c1,
             actor: a0 + a1,
         }
+    }
+
+    /// The TD target `r + γ (min Q'(s', a') − α log π(a'|s'))`, without any graph, from the
+    /// actor's heads of the batch's observations and the noise of the next actions.
+    ///
+    /// Every next observation that is the following row's observation (all but an
+    /// interaction's last step) takes that row's heads; only the others go through the actor.
+    fn td_target(
+        &self,
+        batch: &Transitions,
+        mean: Tensor<2>,
+        log_std: Tensor<2>,
+        noise: Tensor<2>,
+    ) -> Tensor<2> {
+        let n = batch.rewards.len();
+        let od = self.obs_dim;
+        let s = &self.settings;
+        let (rows, extra) = next_rows(batch, od);
+        let actor_now = self.actor.valid();
+        let (mut next_mean, mut next_log_std) = (mean, log_std);
+        if !extra.is_empty() {
+            let k = extra.len() / od;
+            let (m, l) = actor_now.heads(matrix(extra, k, od, &self.inner));
+            next_mean = Tensor::cat(vec![next_mean, m], 0);
+            next_log_std = Tensor::cat(vec![next_log_std, l], 0);
+        }
+        let rows = Tensor::<1, Int>::from_data(TensorData::new(rows, [n]), &self.inner);
+        let next_mean = next_mean.select(0, rows.clone());
+        let next_log_std = next_log_std.select(0, rows);
+        let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
+        let (a2, log_pi2) = actor_now.squash(next_mean, next_log_std, noise);
+        let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
+        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
+        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
+        rewards + soft.mul_scalar(s.gamma)
     }
 
     /// Both target critics' values of `x` (no graph), side by side with [`parallel`] on.
