@@ -426,27 +426,8 @@ impl Sac {
             (value, GradientsParams::from_grads(loss.backward(), q))
         };
         let (q1, q2) = (&self.critics.q1, &self.critics.q2);
-        let ((l1, mut g1), (l2, g2)) = (term(q1, x.clone(), y.clone()), term(q2, x, y));
-        let mut merge = MergeGrads {
-            from: g2,
-            into: &mut g1,
-        };
-        q2.visit(&mut merge);
-        (l1 + l2, g1)
-    }
-}
-
-/// Moves the gradients of one module's parameters from one set into another.
-struct MergeGrads<'a> {
-    from: GradientsParams,
-    into: &'a mut GradientsParams,
-}
-
-impl ModuleVisitor for MergeGrads<'_> {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        if let Some(g) = self.from.remove::<D>(param.id) {
-            self.into.register(param.id, g);
-        }
+        let ((l1, g1), (l2, g2)) = (term(q1, x.clone(), y.clone()), term(q2, x, y));
+        (l1 + l2, add_grads(q2, g1, g2))
     }
 }
 
@@ -469,7 +450,8 @@ impl ModuleVisitor for AddGrads {
     }
 }
 
-/// `a + b` for every parameter of `module`.
+/// `a + b` for every parameter of `module` (the others of `a` stay as they are; a parameter
+/// in one set only keeps its gradient).
 fn add_grads<M: Module>(module: &M, a: GradientsParams, b: GradientsParams) -> GradientsParams {
     let mut add = AddGrads { from: b, into: a };
     module.visit(&mut add);
