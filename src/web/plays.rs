@@ -97,13 +97,9 @@ impl Plays {
     }
 
     /// How many slots are kept.
-    pub fn len(&self) -> usize {
+    #[cfg(test)]
+    fn slots(&self) -> usize {
         self.slots.lock().expect("plays lock").len()
-    }
-
-    /// True when no slot is kept.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 }
 
@@ -172,6 +168,6 @@ mod tests {
         first.as_mut().unwrap().stored(0.5, interaction(0.5));
         drop(first);
         assert_eq!(waiting.await.unwrap(), Some(1));
-        assert_eq!(plays.len(), 2);
+        assert_eq!(plays.slots(), 2);
     }
 }
