@@ -67,7 +67,7 @@ pub fn probability(s: &str) -> Result<f64, String> {
 }
 
 /// Threads one learning agent may use (1 or 2): the default is 2 when the machine has a
-/// spare core. See [`crate::agents::sac::set_parallel`].
+/// spare core. See [`crate::agents::Agent::set_two_threads`].
 pub fn default_threads() -> u8 {
     if std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2 {
         2

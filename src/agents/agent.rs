@@ -171,6 +171,22 @@ impl Agent {
         self.memory = memory;
     }
 
+    /// Lets each update use a second thread (off by default): SAC's batch in two halves side by
+    /// side (the representation step stays on one thread). The same update to float rounding,
+    /// not bit for bit.
+    ///
+    /// Worth it when one agent learns alone on a machine with a spare core (`rili simulate`,
+    /// `rili bench update`); the study server leaves it off, as its two robots already learn on
+    /// one core each.
+    pub fn set_two_threads(&mut self, on: bool) {
+        self.sac.set_two_threads(on);
+    }
+
+    /// Whether updates use a second thread; see [`Agent::set_two_threads`].
+    pub fn two_threads(&self) -> bool {
+        self.sac.two_threads()
+    }
+
     /// Size of the latent the policy sees (0 for SAC and Oracle).
     pub fn latent_dim(&self) -> usize {
         latent_dim(self.method, &self.config)
@@ -384,7 +400,7 @@ fn latent_dim(method: Method, config: &AgentConfig) -> usize {
     }
 }
 
-fn window_batch(windows: &[Vec<&Interaction>]) -> WindowBatch {
+pub(super) fn window_batch(windows: &[Vec<&Interaction>]) -> WindowBatch {
     let mut batch = WindowBatch {
         b: windows.len(),
         taus: Vec::new(),

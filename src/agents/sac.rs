@@ -180,6 +180,7 @@ pub struct Sac {
     action_dim: usize,
     device: Device,
     inner: Device,
+    two_threads: bool,
 }
 
 /// Adam as PyTorch sets it (ε = 1e-8; burn's default is 1e-5).
@@ -221,7 +222,20 @@ impl Sac {
             action_dim,
             device: device.clone(),
             inner: device.clone().inner(),
+            two_threads: false,
         }
+    }
+
+    /// Lets each update use a second thread (off by default): the batch in two halves side by
+    /// side ([`Sac::update`]) and the two target critics side by side. See
+    /// [`Agent::set_two_threads`](super::Agent::set_two_threads).
+    pub fn set_two_threads(&mut self, on: bool) {
+        self.two_threads = on;
+    }
+
+    /// Whether updates use a second thread; see [`Sac::set_two_threads`].
+    pub fn two_threads(&self) -> bool {
+        self.two_threads
     }
 
     /// Size of the observation the policy sees.
@@ -231,11 +245,11 @@ impl Sac {
 
     /// One critic step, one actor step and one target update on `batch`.
     ///
-    /// With [`parallel`] on, the batch is split in two halves whose losses and gradients are
+    /// With [`Sac::set_two_threads`] on, the batch is split in two halves whose losses and gradients are
     /// computed on two threads and summed ([`Sac::update_split`]): the same update to float
     /// rounding, not bit for bit.
     pub fn update(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
-        if parallel() && batch.rewards.len() >= 2 {
+        if self.two_threads && batch.rewards.len() >= 2 {
             return self.update_split(batch, rng);
         }
         let n = batch.rewards.len();
@@ -402,10 +416,10 @@ impl Sac {
         rewards + soft.mul_scalar(s.gamma)
     }
 
-    /// Both target critics' values of `x` (no graph), side by side with [`parallel`] on.
+    /// Both target critics' values of `x` (no graph), side by side with two threads on.
     fn target_values(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let (q1, q2) = (&self.target.q1, &self.target.q2);
-        if parallel() {
+        if self.two_threads {
             std::thread::scope(|scope| {
                 let x2 = x.clone();
                 let second = scope.spawn(move || q2.forward(x2));
@@ -480,23 +494,6 @@ fn on_two_threads<T: Send>(f: impl Fn(usize) -> T + Sync) -> [T; 2] {
         let first = f(0);
         [first, second.join().expect("the second half's thread")]
     })
-}
-
-static PARALLEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-/// Lets each SAC update use a second thread (off by default): the batch in two halves side by
-/// side ([`Sac::update`]) and the two target critics side by side.
-///
-/// Worth it when one agent learns alone on a machine with a spare core (`rili simulate`,
-/// `rili bench update`); the study server leaves it off, as its two robots already learn on
-/// one core each.
-pub fn set_parallel(on: bool) {
-    PARALLEL.store(on, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// Whether SAC updates use a second thread; see [`set_parallel`].
-pub fn parallel() -> bool {
-    PARALLEL.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 #[cfg(test)]

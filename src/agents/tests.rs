@@ -5,9 +5,8 @@ use burn::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-use super::agent::Representation;
+use super::agent::{Representation, window_batch};
 use super::nets::values;
-use super::rili::WindowBatch;
 use super::*;
 use crate::envs::{EnvConfig, EnvKind, HORIZON};
 use crate::sim::fill_memory;
@@ -56,17 +55,7 @@ fn rili_params(a: &Agent) -> Vec<Vec<f32>> {
 fn the_rili_loss_decreases_on_a_fixed_batch() {
     let (mut a, mut rng) = filled(Method::Rili, 60);
     let windows = a.memory.sample(16, &mut rng);
-    let mut batch = WindowBatch {
-        b: windows.len(),
-        taus: Vec::new(),
-        states: Vec::new(),
-        rewards: Vec::new(),
-    };
-    for i in windows.iter().flatten() {
-        i.tau_into(&mut batch.taus);
-        batch.states.extend_from_slice(&i.states);
-        batch.rewards.extend_from_slice(&i.rewards);
-    }
+    let batch = window_batch(&windows);
     let device = a.device.clone();
     let Representation::Rili(r) = &mut a.rep else {
         unreachable!()
@@ -344,13 +333,12 @@ fn two_threads_give_the_one_thread_update_to_rounding() {
     for method in [Method::Rili, Method::Lili, Method::Sac] {
         let (mut one, rng) = filled(method, 60);
         let mut two = filled(method, 60).0;
+        two.set_two_threads(true);
+        assert!(two.two_threads() && !one.two_threads());
         let (mut r1, mut r2) = (rng.clone(), rng);
         for _ in 0..3 {
-            super::sac::set_parallel(false);
             let l1 = one.update(&mut r1).expect("ready");
-            super::sac::set_parallel(true);
             let l2 = two.update(&mut r2).expect("ready");
-            super::sac::set_parallel(false);
             close(l1.sac.critic, l2.sac.critic, "critic loss");
             close(l1.sac.actor, l2.sac.actor, "actor loss");
             assert_eq!(l1.representation.is_some(), l2.representation.is_some());
@@ -366,6 +354,10 @@ fn two_threads_give_the_one_thread_update_to_rounding() {
             for (x, y) in m1.iter().flatten().zip(m2.iter().flatten()) {
                 assert!((x - y).abs() <= 1e-5, "{method:?}: {x} vs {y}");
             }
+        }
+        if method == Method::Rili {
+            // The representation step stays on one thread and draws the same noise.
+            assert_eq!(rili_params(&one), rili_params(&two));
         }
     }
 }

@@ -77,6 +77,11 @@ pub struct UpdateReport {
     pub backend: &'static str,
     /// Whether this binary was built with optimisations.
     pub release: bool,
+    /// The rate of the backend's matrix product on one thread, measured in the same run, in
+    /// GFLOP/s: `[500, 256] × [256, 256]` without autodiff, the update's largest product (the
+    /// fastest of 100, after 10 warm-up). With a count of an update's multiply-adds, it gives
+    /// the least time its matrix products alone can take.
+    pub matmul_gflops: f64,
 }
 
 /// Runs the benchmark and prints its JSON report.
@@ -87,10 +92,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             env,
             iters,
             threads,
-        } => {
-            crate::agents::sac::set_parallel(threads == 2);
-            serde_json::to_string(&time_update(method, env, iters)?)?
-        }
+        } => serde_json::to_string(&time_update(method, env, iters, threads == 2)?)?,
         What::Serve {
             participants,
             interactions,
@@ -112,10 +114,17 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Times `iters` updates of a fresh `method` agent whose memory holds 300 random interactions.
-pub fn time_update(method: Method, env: EnvKind, iters: u64) -> anyhow::Result<UpdateReport> {
+/// Times `iters` updates of a fresh `method` agent whose memory holds 300 random interactions,
+/// on one thread or two ([`Agent::set_two_threads`]).
+pub fn time_update(
+    method: Method,
+    env: EnvKind,
+    iters: u64,
+    two_threads: bool,
+) -> anyhow::Result<UpdateReport> {
     let spec = env.build(EnvConfig::default()).spec().clone();
     let mut agent = Agent::new(method, &spec, AgentConfig::new());
+    agent.set_two_threads(two_threads);
     let mut rng = StdRng::seed_from_u64(0);
     fill_memory(&mut agent, env, 300, &mut rng);
     ensure!(
@@ -141,25 +150,46 @@ pub fn time_update(method: Method, env: EnvKind, iters: u64) -> anyhow::Result<U
         ms_per_update: at(0.5),
         p10_ms: at(0.1),
         p90_ms: at(0.9),
-        threads: threads(),
+        threads: threads(two_threads),
         backend: if cfg!(feature = "flex") {
             "flex"
         } else {
             "ndarray"
         },
         release: !cfg!(debug_assertions),
+        matmul_gflops: matmul_gflops(),
     })
 }
 
-/// Threads an update uses: two with the SAC batch's halves side by side, times what the backend's matrix
-/// products use (one, unless built with the `threads` feature: rayon's `RAYON_NUM_THREADS`,
-/// else every core).
-fn threads() -> usize {
-    let critics = if crate::agents::sac::parallel() { 2 } else { 1 };
+/// See [`UpdateReport::matmul_gflops`].
+fn matmul_gflops() -> f64 {
+    use burn::prelude::Tensor;
+    let device = crate::agents::nets::cpu_device().inner();
+    let mut rng = StdRng::seed_from_u64(0);
+    let (m, k, n) = (500, 256, 256);
+    let a: Tensor<2> = crate::agents::nets::normal(m, k, &mut rng, &device);
+    let b: Tensor<2> = crate::agents::nets::normal(k, n, &mut rng, &device);
+    let fastest = (0..110)
+        .map(|_| {
+            let t = Instant::now();
+            // Reading the product back waits for it, whatever the backend.
+            let _ = a.clone().matmul(b.clone()).into_data();
+            t.elapsed().as_secs_f64()
+        })
+        .skip(10)
+        .fold(f64::INFINITY, f64::min);
+    2.0 * (m * k * n) as f64 / fastest / 1e9
+}
+
+/// Threads an update uses: two with its batches' halves side by side, times what the backend's
+/// matrix products use (one, unless built with the `threads` feature: rayon's
+/// `RAYON_NUM_THREADS`, else every core).
+fn threads(two_threads: bool) -> usize {
+    let halves = if two_threads { 2 } else { 1 };
     if !cfg!(feature = "threads") {
-        return critics;
+        return halves;
     }
-    critics
+    halves
         * std::env::var("RAYON_NUM_THREADS")
             .ok()
             .and_then(|v| v.parse().ok())

@@ -58,7 +58,6 @@ pub const MEMORY_FILE: &str = "memory.bin";
 
 /// Runs the simulation and prints the summary JSON as the last line.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
-    crate::agents::sac::set_parallel(opts.threads == 2);
     let csv_path = opts.out.join("interactions.csv");
     let mut csv = create(&opts.out, &csv_path)?;
     let config = EnvConfig {
@@ -125,7 +124,7 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
         return Ok(Simulation::new(opts.env, config, opts.method, opts.seed));
     };
     let spec = opts.env.build(config.clone()).spec().clone();
-    let agent = if let Some(dir) = &opts.resume {
+    let mut agent = if let Some(dir) = &opts.resume {
         let mut agent = Agent::load(&dir.join(AGENT_FILE), method, &spec)
             .with_context(|| format!("--resume {}", dir.display()))?;
         let memory = dir.join(MEMORY_FILE);
@@ -143,6 +142,7 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
         };
         Agent::new(method, &spec, agent_config.with_seed(opts.seed))
     };
+    agent.set_two_threads(opts.threads == 2);
     Ok(Simulation::with_agent(opts.env, config, agent, opts.seed))
 }
 

@@ -30,6 +30,10 @@ fn check_report(report: &serde_json::Value, threads: u64) {
         report["p90_ms"].as_f64().expect("p90"),
     );
     assert!(0.0 < p10 && p10 <= p50 && p50 <= p90, "{report}");
+    let gflops = report["matmul_gflops"]
+        .as_f64()
+        .expect("the matrix product's rate");
+    assert!(gflops.is_finite() && gflops > 0.0, "{report}");
     let backend = if cfg!(feature = "flex") {
         "flex"
     } else {
