@@ -3,7 +3,8 @@
 
 Each round runs every build once per method, in turn, so that a busy spell on this shared
 machine hits all builds alike. Prints a Markdown table of the median over rounds of each
-run's median milliseconds per update, and each build's ratio to the first one.
+run's median milliseconds per update, and each build's ratio to the first one, and (for builds
+that report it) the median of the runs' one-thread matrix product rates.
 
     python3 benches/ab.py --rounds 5 --iters 100 \\
         before=/tmp/rili-before after=target/release/rili [ENV=VALUE ...]
@@ -28,7 +29,8 @@ def run(path, env, args, method, bench_env, iters):
         text=True,
         env=env,
     ).stdout
-    return json.loads(out.strip().splitlines()[-1])["ms_per_update"]
+    report = json.loads(out.strip().splitlines()[-1])
+    return report["ms_per_update"], report.get("matmul_gflops")
 
 
 def main():
@@ -55,11 +57,14 @@ def main():
     methods = args.methods.split(",")
 
     times = {(label, m): [] for label, *_ in builds for m in methods}
+    rates = {label: [] for label, *_ in builds}
     for r in range(args.rounds):
         for m in methods:
             for label, path, env, extra_args in builds:
-                t = run(path, env, extra_args, m, args.env, args.iters)
+                t, gflops = run(path, env, extra_args, m, args.env, args.iters)
                 times[(label, m)].append(t)
+                if gflops is not None:
+                    rates[label].append(gflops)
                 print(f"round {r + 1} {m} {label}: {t:.2f} ms", flush=True)
 
     base = builds[0][0]
@@ -73,6 +78,10 @@ def main():
             t = statistics.median(times[(label, m)])
             cells.append(f"{t:.1f} ms" + ("" if label == base else f" ({b / t:.2f}×)"))
         print(f"| {m} | " + " | ".join(cells) + " |")
+    if any(rates.values()):
+        # Builds from before `matmul_gflops` was reported have no rate.
+        cells = [f"{statistics.median(rates[label]):.0f}" if rates[label] else "–" for label, *_ in builds]
+        print("| matrix product, GFLOP/s (median of runs) | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

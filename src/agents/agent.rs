@@ -7,7 +7,7 @@ use rand::rngs::StdRng;
 
 use super::lili::{self, Lili, LiliNets, PairBatch};
 use super::memory::{Interaction, Memory};
-use super::nets::{cpu_device, matrix, values};
+use super::nets::{cpu_device, flush_subnormals, matrix, values};
 use super::planner::{Planner, PlannerRep};
 use super::rili::{self, Rili, RiliNets, WindowBatch};
 use super::sac::{Sac, SacLosses, SacSettings, Transitions};
@@ -274,11 +274,13 @@ impl Agent {
 
     /// One representation step and one SAC step on freshly sampled windows.
     ///
-    /// Returns `None`, doing nothing, while the agent is not [`Agent::ready`].
+    /// Returns `None`, doing nothing, while the agent is not [`Agent::ready`]. The calling
+    /// thread flushes subnormal floats to zero from then on ([`flush_subnormals`]).
     pub fn update(&mut self, rng: &mut StdRng) -> Option<Losses> {
         if !self.ready() {
             return None;
         }
+        flush_subnormals();
         let windows = self.memory.sample(self.config.batch_windows, rng);
         let b = windows.len();
         let inner = self.device.clone().inner();

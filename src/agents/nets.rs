@@ -180,6 +180,29 @@ pub fn fast_tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     e.add_scalar(1.0).recip().mul_scalar(-2.0).add_scalar(1.0)
 }
 
+/// Makes this thread's float arithmetic treat subnormal numbers (below 1.2e-38 in f32) as
+/// zero, as inputs and as results (x86-64's FTZ and DAZ bits; nothing on other targets).
+/// Threads spawned from this one afterwards inherit the setting.
+///
+/// After some hundreds of updates, some values of a learning step fall into the subnormal
+/// range, where each operation on them is many times slower: without this, an update's median
+/// time rose by about a quarter after the first 800 updates and stayed there (see the README,
+/// Benchmarks). What changes is only what lies below 1.2e-38 in size.
+pub fn flush_subnormals() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut csr: u32 = 0;
+        // SAFETY: stmxcsr/ldmxcsr read and write this thread's SSE control register through a
+        // local; setting bits 15 (flush to zero) and 6 (denormals are zero) changes only how
+        // subnormal floats are rounded.
+        unsafe {
+            std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack, preserves_flags));
+            csr |= 0x8040;
+            std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, preserves_flags, readonly));
+        }
+    }
+}
+
 /// A `[rows, cols]` tensor from row-major data.
 pub fn matrix(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     debug_assert_eq!(data.len(), rows * cols);

@@ -361,3 +361,22 @@ fn two_threads_give_the_one_thread_update_to_rounding() {
         }
     }
 }
+
+#[test]
+fn an_update_flushes_subnormals_on_its_thread_and_the_threads_it_starts() {
+    // Subnormal floats slowed long runs by about a quarter; an update turns them off.
+    let tiny = || std::hint::black_box(f32::MIN_POSITIVE) / std::hint::black_box(4.0f32);
+    std::thread::spawn(move || {
+        assert!(tiny() > 0.0, "a new test thread keeps subnormals");
+        let (mut a, mut rng) = filled(Method::Sac, 60);
+        a.set_two_threads(true);
+        a.update(&mut rng).expect("ready");
+        if cfg!(target_arch = "x86_64") {
+            assert_eq!(tiny(), 0.0, "the update's thread flushes them");
+            let helper = std::thread::spawn(tiny).join().expect("a helper thread");
+            assert_eq!(helper, 0.0, "a thread it starts does too");
+        }
+    })
+    .join()
+    .expect("the test's thread");
+}

@@ -1,6 +1,7 @@
 //! `rili pretrain --study blocks`: pretrains a study's two robots on simulated humans before
 //! the first participant, with a progress bar, so that `serve` opens the study at once.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -63,20 +64,26 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         let bars = MultiProgress::new();
         let style = ProgressStyle::with_template("{prefix:>12} [{elapsed_precise}] {wide_bar} {pos}/{len} ETA {eta}")
             .expect("valid template");
+        // Without a terminal (a log file, nohup) the bars are hidden: a line each tenth instead.
+        let lines = !std::io::stderr().is_terminal();
         let mut learners = Vec::new();
         for m in [Method::Rili, Method::Lili] {
             let bar = bars.add(ProgressBar::new(opts.pretrain_interactions).with_style(style.clone()));
             bar.set_prefix(format!("robot {}", if m == Method::Rili { 'A' } else { 'B' }));
-            learners.push((server::start_learner(&pool, &server_opts, &s, m).await?, bar, m, None));
+            learners.push((server::start_learner(&pool, &server_opts, &s, m).await?, bar, m, None, 0));
         }
         loop {
-            for (l, bar, m, finished) in &mut learners {
+            for (l, bar, m, finished, tenths) in &mut learners {
                 let st = l.status();
                 if let Some(e) = st.error {
                     bail!("pretraining the {m} robot failed: {e}");
                 }
-                if let Some((done, _)) = st.pretraining {
+                if let Some((done, of)) = st.pretraining {
                     bar.set_position(done);
+                    if lines && done * 10 / of.max(1) > *tenths {
+                        *tenths = done * 10 / of.max(1);
+                        eprintln!("{}", progress_line(*m, done, of, started.elapsed()));
+                    }
                 }
                 // Done once ready and caught up with the updates scheduled for the last
                 // interactions, so that the checkpoint holds the whole schedule.
@@ -84,12 +91,12 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                     *finished = Some(started.elapsed());
                 }
             }
-            if learners.iter().all(|(.., finished)| finished.is_some()) {
+            if learners.iter().all(|(_, _, _, finished, _)| finished.is_some()) {
                 break;
             }
             tokio::time::sleep(Duration::from_millis(250)).await;
         }
-        for (l, bar, m, finished) in learners {
+        for (l, bar, m, finished, _) in learners {
             bar.finish_and_clear();
             let handle = l.clone();
             tokio::task::spawn_blocking(move || l.shutdown()).await?.context("saving the agent")?;
@@ -102,4 +109,38 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         }
         Ok(())
     })
+}
+
+/// One robot's progress as a line of text: `rili: 2500/10000 interactions (25%), 9.5 min, about
+/// 28.5 min to go`.
+fn progress_line(m: Method, done: u64, of: u64, elapsed: Duration) -> String {
+    let minutes = elapsed.as_secs_f64() / 60.0;
+    let left = if done == 0 {
+        String::new()
+    } else if done >= of {
+        ", done".to_string()
+    } else {
+        let to_go = minutes * (of - done) as f64 / done as f64;
+        format!(", about {to_go:.1} min to go")
+    };
+    format!(
+        "{m}: {done}/{of} interactions ({}%), {minutes:.1} min{left}",
+        done * 100 / of.max(1)
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_progress_line_says_how_far_and_how_long_to_go() {
+        let line = progress_line(Method::Rili, 2500, 10_000, Duration::from_secs(570));
+        assert_eq!(
+            line,
+            "rili: 2500/10000 interactions (25%), 9.5 min, about 28.5 min to go"
+        );
+        let line = progress_line(Method::Lili, 60, 60, Duration::from_secs(6));
+        assert_eq!(line, "lili: 60/60 interactions (100%), 0.1 min, done");
+    }
 }

@@ -1,7 +1,7 @@
 //! `rili serve` and `rili pretrain`: bad arguments are refused by name, quickly; a small
-//! pretraining saves both robots with their whole schedule.
+//! pretraining saves both robots with their whole schedule and reports its progress.
 
-use crate::helpers::{rili_err, rili_ok};
+use crate::helpers::{rili, rili_err};
 
 #[test]
 fn serve_refuses_an_address_it_cannot_read() {
@@ -113,14 +113,28 @@ fn pretrain_saves_both_robots_with_every_scheduled_update() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().to_str().unwrap();
     // 60 interactions: 10 updates for each stored beyond the 50th, spec-size networks.
-    let out = rili_ok(&[
+    let run = rili(&[
         "pretrain",
         "--data-dir",
         data,
         "--pretrain-interactions",
         "60",
     ]);
+    let (out, err) = (
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr),
+    );
+    assert!(run.status.success(), "{err}");
     for m in ["rili", "lili"] {
+        // Without a terminal, progress comes as lines instead of bars, the last one at the end.
+        let last = format!("{m}: 60/60 interactions (100%), ");
+        assert!(
+            err.lines().any(|l| l
+                .strip_prefix(&last)
+                .and_then(|end| end.strip_suffix(" min, done"))
+                .is_some_and(|minutes| minutes.parse::<f64>().is_ok())),
+            "no final progress line for {m} in {err:?}"
+        );
         let line = out
             .lines()
             .find(|l| l.starts_with(&format!("{m}:")))
