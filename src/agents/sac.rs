@@ -245,9 +245,9 @@ impl Sac {
 
     /// One critic step, one actor step and one target update on `batch`.
     ///
-    /// With [`Sac::set_two_threads`] on, the batch is split in two halves whose losses and gradients are
-    /// computed on two threads and summed ([`Sac::update_split`]): the same update to float
-    /// rounding, not bit for bit.
+    /// With [`Sac::set_two_threads`] on, the batch is split in two halves whose losses and
+    /// gradients are computed on two threads and summed ([`Sac::update_split`]): the same update
+    /// to float rounding, not bit for bit.
     pub fn update(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
         if self.two_threads && batch.rewards.len() >= 2 {
             return self.update_split(batch, rng);
