@@ -80,8 +80,9 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                 }
                 if let Some((done, of)) = st.pretraining {
                     bar.set_position(done);
-                    if lines && done * 10 / of.max(1) > *tenths {
-                        *tenths = done * 10 / of.max(1);
+                    let tenth = done * 10 / of.max(1);
+                    if lines && tenth > *tenths {
+                        *tenths = tenth;
                         eprintln!("{}", progress_line(*m, done, of, started.elapsed()));
                     }
                 }
