@@ -30,9 +30,14 @@ pub enum What {
         /// Environment whose shapes are used.
         #[arg(long, value_enum, default_value_t = EnvKind::Circle)]
         env: EnvKind,
-        /// Timed updates (after 10 untimed warm-up updates); at least 1.
+        /// Timed updates; at least 1.
         #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
         iters: u64,
+        /// Untimed updates before the timed ones. Fresh networks run faster than trained
+        /// ones (see the README on subnormal floats); some thousands reach the speed of a long
+        /// run.
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
+        warmup: u64,
         /// Threads the update may use: 1, or 2 (each SAC step's batch in two halves side by
         /// side). Default: 2 when the machine has two cores or more.
         #[arg(long, default_value_t = super::default_threads(), value_parser = clap::value_parser!(u8).range(1..=2))]
@@ -65,6 +70,8 @@ pub struct UpdateReport {
     pub env: String,
     /// Timed updates.
     pub iters: u64,
+    /// Untimed updates before them.
+    pub warmup: u64,
     /// Median milliseconds per update.
     pub ms_per_update: f64,
     /// 10th and 90th percentiles, milliseconds.
@@ -73,7 +80,8 @@ pub struct UpdateReport {
     pub p90_ms: f64,
     /// Threads the backend computes on.
     pub threads: usize,
-    /// burn's CPU backend: ndarray (the default) or flex (feature `flex`).
+    /// burn's CPU backend: `ndarray` (the default), `ndarray+openblas` (feature `blas`) or
+    /// `flex` (feature `flex`).
     pub backend: &'static str,
     /// Whether this binary was built with optimisations.
     pub release: bool,
@@ -91,8 +99,9 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             method,
             env,
             iters,
+            warmup,
             threads,
-        } => serde_json::to_string(&time_update(method, env, iters, threads == 2)?)?,
+        } => serde_json::to_string(&time_update(method, env, warmup, iters, threads == 2)?)?,
         What::Serve {
             participants,
             interactions,
@@ -114,11 +123,13 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Times `iters` updates of a fresh `method` agent whose memory holds 300 random interactions,
-/// on one thread or two ([`Agent::set_two_threads`]).
+/// Times `iters` updates of a `method` agent whose memory holds 300 random interactions, after
+/// `warmup` untimed ones, on one thread or two ([`Agent::set_two_threads`]). Long warm-ups print
+/// their progress to stderr.
 pub fn time_update(
     method: Method,
     env: EnvKind,
+    warmup: u64,
     iters: u64,
     two_threads: bool,
 ) -> anyhow::Result<UpdateReport> {
@@ -131,8 +142,15 @@ pub fn time_update(
         agent.ready(),
         "the agent is not ready to learn after 300 interactions"
     );
-    for _ in 0..10 {
+    let started = Instant::now();
+    for done in 1..=warmup {
         agent.update(&mut rng);
+        if warmup >= 1000 && done % (warmup / 10) == 0 {
+            eprintln!(
+                "rili: warm-up {done}/{warmup} updates, {:.1} s",
+                started.elapsed().as_secs_f64()
+            );
+        }
     }
     let mut ms: Vec<f64> = (0..iters)
         .map(|_| {
@@ -147,12 +165,15 @@ pub fn time_update(
         method: method.name().to_string(),
         env: env.name().to_string(),
         iters,
+        warmup,
         ms_per_update: at(0.5),
         p10_ms: at(0.1),
         p90_ms: at(0.9),
         threads: threads(two_threads),
         backend: if cfg!(feature = "flex") {
             "flex"
+        } else if cfg!(feature = "blas") {
+            "ndarray+openblas"
         } else {
             "ndarray"
         },

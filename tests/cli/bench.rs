@@ -4,26 +4,19 @@ use super::helpers::{last_json, rili_err, rili_ok};
 
 #[test]
 fn bench_update_reports_its_timing_backend_and_threads() {
-    for threads in [1, 2] {
-        let t = threads.to_string();
-        let out = rili_ok(&[
-            "bench",
-            "update",
-            "--method",
-            "sac",
-            "--iters",
-            "3",
-            "--threads",
-            &t,
-        ]);
-        check_report(&last_json(&out), threads);
+    for (threads, warmup) in [(1, 0), (2, 4)] {
+        let (t, w) = (threads.to_string(), warmup.to_string());
+        let mut args = vec!["bench", "update", "--method", "sac", "--iters", "3"];
+        args.extend(["--threads", &t, "--warmup", &w]);
+        check_report(&last_json(&rili_ok(&args)), threads, warmup);
     }
 }
 
-fn check_report(report: &serde_json::Value, threads: u64) {
+fn check_report(report: &serde_json::Value, threads: u64, warmup: u64) {
     assert_eq!(report["method"], "sac");
     assert_eq!(report["env"], "circle");
     assert_eq!(report["iters"], 3);
+    assert_eq!(report["warmup"], warmup);
     let (p10, p50, p90) = (
         report["p10_ms"].as_f64().expect("p10"),
         report["ms_per_update"].as_f64().expect("median"),
@@ -36,6 +29,8 @@ fn check_report(report: &serde_json::Value, threads: u64) {
     assert!(gflops.is_finite() && gflops > 0.0, "{report}");
     let backend = if cfg!(feature = "flex") {
         "flex"
+    } else if cfg!(feature = "blas") {
+        "ndarray+openblas"
     } else {
         "ndarray"
     };
@@ -79,11 +74,12 @@ fn bench_serve_stores_every_interaction_and_times_the_state_only_with_reload() {
 
 #[test]
 fn bench_refuses_bad_sizes_and_names_the_flag() {
-    // No timed update, an unknown method, three threads, no bots, more bots than the bench allows, an unreadable thinking time.
+    // No timed update, an unknown method, three threads, an unreadable warm-up, no bots, more bots than the bench allows, an unreadable thinking time.
     for (args, flag) in [
         (&["bench", "update", "--iters", "0"][..], "--iters"),
         (&["bench", "update", "--method", "dqn"][..], "--method"),
         (&["bench", "update", "--threads", "3"][..], "--threads"),
+        (&["bench", "update", "--warmup", "lots"][..], "--warmup"),
         (
             &["bench", "serve", "--participants", "0"][..],
             "--participants",
