@@ -9,6 +9,9 @@ that report it) the median of the runs' one-thread matrix product rates.
     python3 benches/ab.py --rounds 5 --iters 100 \\
         before=/tmp/rili-before after=target/release/rili [ENV=VALUE ...]
 
+`--warmup N` gives every build N untimed updates first (trained networks run slower than fresh
+ones; see the README on subnormal floats).
+
 A build is `label=path`; `label=path@VAR=value,--flag=value` runs it with extra environment
 variables and extra `bench update` arguments.
 """
@@ -20,9 +23,11 @@ import statistics
 import subprocess
 
 
-def run(path, env, args, method, bench_env, iters):
+def run(path, env, args, method, bench_env, iters, warmup):
+    extra = [] if warmup is None else ["--warmup", str(warmup)]
     out = subprocess.run(
         [path, "bench", "update", "--method", method, "--env", bench_env, "--iters", str(iters)]
+        + extra
         + args,
         check=True,
         capture_output=True,
@@ -40,6 +45,11 @@ def main():
     ap.add_argument("--env", default="circle")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--iters", type=int, default=100)
+    ap.add_argument(
+        "--warmup",
+        type=int,
+        help="untimed updates before the timed ones (builds without `--warmup` do 10)",
+    )
     args = ap.parse_args()
 
     builds = []
@@ -61,7 +71,7 @@ def main():
     for r in range(args.rounds):
         for m in methods:
             for label, path, env, extra_args in builds:
-                t, gflops = run(path, env, extra_args, m, args.env, args.iters)
+                t, gflops = run(path, env, extra_args, m, args.env, args.iters, args.warmup)
                 times[(label, m)].append(t)
                 if gflops is not None:
                     rates[label].append(gflops)
