@@ -9,8 +9,8 @@ that report it) the median of the runs' one-thread matrix product rates.
     python3 benches/ab.py --rounds 5 --iters 100 \\
         before=/tmp/rili-before after=target/release/rili [ENV=VALUE ...]
 
-`--warmup N` gives every build N untimed updates first (trained networks run slower than fresh
-ones; see the README on subnormal floats).
+`--warmup N` gives every build N untimed updates first, to time trained networks rather than
+fresh ones (see the README on subnormal floats).
 
 A build is `label=path`; `label=path@VAR=value,--flag=value` runs it with extra environment
 variables and extra `bench update` arguments.

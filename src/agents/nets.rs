@@ -250,7 +250,7 @@ pub fn cpu_device() -> Device {
 
 /// Keeps OpenBLAS to the calling thread (feature `blas`): the agents choose their own threads
 /// (one per robot, two halves of a SAC step), and OpenBLAS's own pool would compete with them.
-#[cfg(feature = "blas")]
+#[cfg(all(feature = "blas", not(feature = "flex")))]
 fn single_threaded_blas() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     unsafe extern "C" {
