@@ -80,8 +80,9 @@ pub struct UpdateReport {
     pub p90_ms: f64,
     /// Threads the backend computes on.
     pub threads: usize,
-    /// burn's CPU backend: `ndarray` (the default), `ndarray+openblas` (feature `blas`) or
-    /// `flex` (feature `flex`).
+    /// burn's CPU backend: `ndarray+gemm` (the default: ndarray with its large products on
+    /// gemm's kernels, feature `rust-blas`), `ndarray` (its own `matrixmultiply` only, without
+    /// default features), `ndarray+openblas` (feature `blas`) or `flex` (feature `flex`).
     pub backend: &'static str,
     /// Whether this binary was built with optimisations.
     pub release: bool,
@@ -174,6 +175,8 @@ pub fn time_update(
             "flex"
         } else if cfg!(feature = "blas") {
             "ndarray+openblas"
+        } else if cfg!(feature = "rust-blas") {
+            "ndarray+gemm"
         } else {
             "ndarray"
         },

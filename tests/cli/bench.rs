@@ -31,6 +31,8 @@ fn check_report(report: &serde_json::Value, threads: u64, warmup: u64) {
         "flex"
     } else if cfg!(feature = "blas") {
         "ndarray+openblas"
+    } else if cfg!(feature = "rust-blas") {
+        "ndarray+gemm"
     } else {
         "ndarray"
     };

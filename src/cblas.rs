@@ -1,0 +1,605 @@
+//! The CBLAS routines ndarray calls for its matrix products, written on the `gemm` crate
+//! (feature `rust-blas`, on by default).
+//!
+//! With its `blas` feature, ndarray hands every large enough product of contiguous matrices
+//! (any side above 7) to `cblas_sgemm` and friends, declared by `cblas-sys` and normally
+//! supplied by a system BLAS. This module supplies them in Rust instead, on `gemm`'s kernels
+//! (the ones burn's flex backend uses, with AVX-512 where the CPU has it), so the ndarray
+//! backend gets a faster matrix product with nothing to install. Each call runs on the calling
+//! thread: the agents choose their own threads. Products ndarray does not send here (small
+//! ones, strided views) stay with its own `matrixmultiply`.
+//!
+//! Only the eight routines ndarray 0.17 calls are here: `?gemm` for `s`, `d`, `c`, `z`,
+//! `?gemv` and `?dot` for `s` and `d`. The results agree with `matrixmultiply`'s to float
+//! rounding (the sums run in another order), not bit for bit.
+
+use std::cell::Cell;
+
+use cblas_sys::{CBLAS_LAYOUT, CBLAS_TRANSPOSE, c_double_complex, c_float_complex};
+use gemm::{Parallelism, c32, c64};
+use libc::{c_double, c_float, c_int};
+
+thread_local! {
+    /// Matrix products done here on this thread (all four `?gemm`), so that a test can tell
+    /// that ndarray's products reach this module.
+    static PRODUCTS: Cell<u64> = const { Cell::new(0) };
+}
+
+/// The number of `?gemm` calls this thread has made so far.
+pub fn products() -> u64 {
+    PRODUCTS.get()
+}
+
+/// Row and column strides of `op(X)` for a matrix stored in `layout` with leading dimension
+/// `ld`.
+fn strides(layout: CBLAS_LAYOUT, trans: CBLAS_TRANSPOSE, ld: c_int) -> (isize, isize) {
+    let ld = ld as isize;
+    let transposed = !matches!(trans, CBLAS_TRANSPOSE::CblasNoTrans);
+    match (layout, transposed) {
+        (CBLAS_LAYOUT::CblasRowMajor, false) | (CBLAS_LAYOUT::CblasColMajor, true) => (ld, 1),
+        (CBLAS_LAYOUT::CblasRowMajor, true) | (CBLAS_LAYOUT::CblasColMajor, false) => (1, ld),
+    }
+}
+
+/// `C ← α op(A) op(B) + β C` on `gemm`, for any of its element types; `zero` is `T`'s zero.
+///
+/// # Safety
+/// The pointers and leading dimensions must describe matrices as CBLAS requires.
+#[expect(clippy::too_many_arguments)]
+unsafe fn gemm_any<T: 'static + Copy + PartialEq + std::ops::Mul<Output = T>>(
+    layout: CBLAS_LAYOUT,
+    transa: CBLAS_TRANSPOSE,
+    transb: CBLAS_TRANSPOSE,
+    (m, n, k): (c_int, c_int, c_int),
+    alpha: T,
+    (a, lda): (*const T, c_int),
+    (b, ldb): (*const T, c_int),
+    beta: T,
+    (c, ldc): (*mut T, c_int),
+    zero: T,
+) {
+    PRODUCTS.set(PRODUCTS.get() + 1);
+    if m <= 0 || n <= 0 {
+        return;
+    }
+    let (a_rs, a_cs) = strides(layout, transa, lda);
+    let (b_rs, b_cs) = strides(layout, transb, ldb);
+    let (c_rs, c_cs) = strides(layout, CBLAS_TRANSPOSE::CblasNoTrans, ldc);
+    if k <= 0 {
+        // An empty sum: C ← β C (and C ← 0 for β = 0, whatever C held).
+        for i in 0..m as isize {
+            for j in 0..n as isize {
+                // SAFETY: element (i, j) of the caller's C.
+                unsafe {
+                    let e = c.offset(i * c_rs + j * c_cs);
+                    *e = if beta == zero { zero } else { beta * *e };
+                }
+            }
+        }
+        return;
+    }
+    let conj_a = matches!(transa, CBLAS_TRANSPOSE::CblasConjTrans);
+    let conj_b = matches!(transb, CBLAS_TRANSPOSE::CblasConjTrans);
+    // gemm computes dst ← α·dst + β·lhs·rhs: BLAS's α and β change places. With β = 0, BLAS
+    // does not read C (it may hold anything), and neither does gemm without `read_dst`.
+    // SAFETY: the caller's matrices, described by the same strides.
+    unsafe {
+        gemm::gemm(
+            m as usize,
+            n as usize,
+            k as usize,
+            c,
+            c_cs,
+            c_rs,
+            beta != zero,
+            a,
+            a_cs,
+            a_rs,
+            b,
+            b_cs,
+            b_rs,
+            beta,
+            alpha,
+            false,
+            conj_a,
+            conj_b,
+            Parallelism::None,
+        );
+    }
+}
+
+/// The start and step of a CBLAS vector of `len` elements with increment `inc` (a negative
+/// increment walks it from its far end).
+fn vector<T>(x: *const T, len: c_int, inc: c_int) -> (*const T, isize) {
+    let inc = inc as isize;
+    if inc >= 0 || len <= 0 {
+        (x, inc)
+    } else {
+        // SAFETY: CBLAS's convention: the vector occupies (len − 1)·|inc| + 1 elements from x.
+        (unsafe { x.offset((len as isize - 1) * -inc) }, inc)
+    }
+}
+
+/// `y ← α op(A) x + β y`, as a product with one column.
+///
+/// # Safety
+/// As CBLAS requires.
+#[expect(clippy::too_many_arguments)]
+unsafe fn gemv_any<T: 'static + Copy + PartialEq>(
+    layout: CBLAS_LAYOUT,
+    trans: CBLAS_TRANSPOSE,
+    (m, n): (c_int, c_int),
+    alpha: T,
+    (a, lda): (*const T, c_int),
+    (x, incx): (*const T, c_int),
+    beta: T,
+    (y, incy): (*mut T, c_int),
+    zero: T,
+) {
+    let (rows, cols) = match trans {
+        CBLAS_TRANSPOSE::CblasNoTrans => (m, n),
+        _ => (n, m),
+    };
+    if rows <= 0 {
+        return;
+    }
+    let (a_rs, a_cs) = strides(layout, trans, lda);
+    let (x, x_step) = vector(x, cols, incx);
+    let (y, y_step) = vector(y.cast_const(), rows, incy);
+    // SAFETY: the caller's matrix and vectors, described by the same strides.
+    unsafe {
+        gemm::gemm(
+            rows as usize,
+            1,
+            cols.max(0) as usize,
+            y.cast_mut(),
+            1,
+            y_step,
+            beta != zero,
+            a,
+            a_cs,
+            a_rs,
+            x,
+            1,
+            x_step,
+            beta,
+            alpha,
+            false,
+            matches!(trans, CBLAS_TRANSPOSE::CblasConjTrans),
+            false,
+            Parallelism::None,
+        );
+    }
+}
+
+/// `Σ xᵢ yᵢ`.
+///
+/// # Safety
+/// As CBLAS requires.
+unsafe fn dot_any<T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<Output = T>>(
+    n: c_int,
+    (x, incx): (*const T, c_int),
+    (y, incy): (*const T, c_int),
+) -> T {
+    let (x, dx) = vector(x, n, incx);
+    let (y, dy) = vector(y, n, incy);
+    let mut sum = T::default();
+    for i in 0..n.max(0) as isize {
+        // SAFETY: element i of each vector, inside what the caller gave.
+        sum = sum + unsafe { *x.offset(i * dx) * *y.offset(i * dy) };
+    }
+    sum
+}
+
+macro_rules! real_routines {
+    ($t:ty, $gemm:ident, $gemv:ident, $dot:ident) => {
+        /// CBLAS's routine of this name, for ndarray (see the module's documentation).
+        ///
+        /// # Safety
+        /// As CBLAS requires of its callers.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $gemm(
+            layout: CBLAS_LAYOUT,
+            transa: CBLAS_TRANSPOSE,
+            transb: CBLAS_TRANSPOSE,
+            m: c_int,
+            n: c_int,
+            k: c_int,
+            alpha: $t,
+            a: *const $t,
+            lda: c_int,
+            b: *const $t,
+            ldb: c_int,
+            beta: $t,
+            c: *mut $t,
+            ldc: c_int,
+        ) {
+            // SAFETY: passed on as the caller gave them.
+            unsafe {
+                gemm_any(
+                    layout,
+                    transa,
+                    transb,
+                    (m, n, k),
+                    alpha,
+                    (a, lda),
+                    (b, ldb),
+                    beta,
+                    (c, ldc),
+                    0.0,
+                )
+            }
+        }
+
+        /// CBLAS's routine of this name, for ndarray (see the module's documentation).
+        ///
+        /// # Safety
+        /// As CBLAS requires of its callers.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $gemv(
+            layout: CBLAS_LAYOUT,
+            trans: CBLAS_TRANSPOSE,
+            m: c_int,
+            n: c_int,
+            alpha: $t,
+            a: *const $t,
+            lda: c_int,
+            x: *const $t,
+            incx: c_int,
+            beta: $t,
+            y: *mut $t,
+            incy: c_int,
+        ) {
+            // SAFETY: passed on as the caller gave them.
+            unsafe {
+                gemv_any(
+                    layout,
+                    trans,
+                    (m, n),
+                    alpha,
+                    (a, lda),
+                    (x, incx),
+                    beta,
+                    (y, incy),
+                    0.0,
+                )
+            }
+        }
+
+        /// CBLAS's routine of this name, for ndarray (see the module's documentation).
+        ///
+        /// # Safety
+        /// As CBLAS requires of its callers.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $dot(
+            n: c_int,
+            x: *const $t,
+            incx: c_int,
+            y: *const $t,
+            incy: c_int,
+        ) -> $t {
+            // SAFETY: passed on as the caller gave them.
+            unsafe { dot_any(n, (x, incx), (y, incy)) }
+        }
+    };
+}
+
+real_routines!(c_float, cblas_sgemm, cblas_sgemv, cblas_sdot);
+real_routines!(c_double, cblas_dgemm, cblas_dgemv, cblas_ddot);
+
+macro_rules! complex_gemm {
+    ($t:ty, $c:ty, $gemm:ident) => {
+        /// CBLAS's routine of this name, for ndarray (see the module's documentation).
+        ///
+        /// # Safety
+        /// As CBLAS requires of its callers.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $gemm(
+            layout: CBLAS_LAYOUT,
+            transa: CBLAS_TRANSPOSE,
+            transb: CBLAS_TRANSPOSE,
+            m: c_int,
+            n: c_int,
+            k: c_int,
+            alpha: *const $t,
+            a: *const $t,
+            lda: c_int,
+            b: *const $t,
+            ldb: c_int,
+            beta: *const $t,
+            c: *mut $t,
+            ldc: c_int,
+        ) {
+            // SAFETY: `[re, im]` pairs have the layout of `Complex` (`repr(C)`, two floats);
+            // the scalars are read through the caller's pointers.
+            unsafe {
+                let (alpha, beta) = (*alpha.cast::<$c>(), *beta.cast::<$c>());
+                gemm_any(
+                    layout,
+                    transa,
+                    transb,
+                    (m, n, k),
+                    alpha,
+                    (a.cast::<$c>(), lda),
+                    (b.cast::<$c>(), ldb),
+                    beta,
+                    (c.cast::<$c>(), ldc),
+                    <$c>::new(0.0, 0.0),
+                )
+            }
+        }
+    };
+}
+
+complex_gemm!(c_float_complex, c32, cblas_cgemm);
+complex_gemm!(c_double_complex, c64, cblas_zgemm);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use CBLAS_LAYOUT::{CblasColMajor, CblasRowMajor};
+    use CBLAS_TRANSPOSE::{CblasConjTrans, CblasNoTrans, CblasTrans};
+
+    /// A deterministic, irregular matrix of `len` values.
+    fn values(len: usize, seed: u32) -> Vec<f64> {
+        (0..len)
+            .map(|i| (((i as u32).wrapping_mul(2_654_435_761) ^ seed) % 1000) as f64 / 250.0 - 2.0)
+            .collect()
+    }
+
+    /// Element (i, j) of op(X) for X stored in `layout` with leading dimension `ld`.
+    fn at(
+        x: &[f64],
+        layout: CBLAS_LAYOUT,
+        trans: CBLAS_TRANSPOSE,
+        ld: usize,
+        i: usize,
+        j: usize,
+    ) -> f64 {
+        let (r, c) = match trans {
+            CblasNoTrans => (i, j),
+            _ => (j, i),
+        };
+        match layout {
+            CblasRowMajor => x[r * ld + c],
+            CblasColMajor => x[c * ld + r],
+        }
+    }
+
+    #[test]
+    fn sgemm_matches_the_definition_in_every_layout_and_transpose() {
+        let (m, n, k) = (13, 9, 21);
+        for layout in [CblasRowMajor, CblasColMajor] {
+            for ta in [CblasNoTrans, CblasTrans] {
+                for tb in [CblasNoTrans, CblasTrans] {
+                    for beta in [0.0f32, 0.5] {
+                        // Stored shapes of A and B, with leading dimensions wider than needed.
+                        let (a_rows, a_cols) = if matches!(ta, CblasNoTrans) {
+                            (m, k)
+                        } else {
+                            (k, m)
+                        };
+                        let (b_rows, b_cols) = if matches!(tb, CblasNoTrans) {
+                            (k, n)
+                        } else {
+                            (n, k)
+                        };
+                        let lead = |rows: usize, cols: usize| match layout {
+                            CblasRowMajor => cols + 3,
+                            CblasColMajor => rows + 3,
+                        };
+                        let (lda, ldb, ldc) =
+                            (lead(a_rows, a_cols), lead(b_rows, b_cols), lead(m, n));
+                        let a = values(lda * a_rows.max(a_cols), 1);
+                        let b = values(ldb * b_rows.max(b_cols), 2);
+                        let c0 = values(ldc * m.max(n), 3);
+                        let af: Vec<f32> = a.iter().map(|v| *v as f32).collect();
+                        let bf: Vec<f32> = b.iter().map(|v| *v as f32).collect();
+                        // With β = 0, C's old values must not be read: NaN there would show.
+                        let mut c: Vec<f32> = if beta == 0.0 {
+                            vec![f32::NAN; c0.len()]
+                        } else {
+                            c0.iter().map(|v| *v as f32).collect()
+                        };
+                        let before = products();
+                        // SAFETY: buffers sized for the shapes and leading dimensions above.
+                        unsafe {
+                            cblas_sgemm(
+                                layout,
+                                ta,
+                                tb,
+                                m as c_int,
+                                n as c_int,
+                                k as c_int,
+                                1.5,
+                                af.as_ptr(),
+                                lda as c_int,
+                                bf.as_ptr(),
+                                ldb as c_int,
+                                beta,
+                                c.as_mut_ptr(),
+                                ldc as c_int,
+                            );
+                        }
+                        assert!(products() > before);
+                        for i in 0..m {
+                            for j in 0..n {
+                                let sum: f64 = (0..k)
+                                    .map(|l| {
+                                        at(&a, layout, ta, lda, i, l)
+                                            * at(&b, layout, tb, ldb, l, j)
+                                    })
+                                    .sum();
+                                let old = at(&c0, layout, CblasNoTrans, ldc, i, j);
+                                let want = 1.5 * sum + f64::from(beta) * old;
+                                let got = f64::from(match layout {
+                                    CblasRowMajor => c[i * ldc + j],
+                                    CblasColMajor => c[j * ldc + i],
+                                });
+                                assert!(
+                                    (got - want).abs() < 1e-4 * (1.0 + want.abs()),
+                                    "{layout:?} {ta:?} {tb:?} β={beta}: C[{i},{j}] = {got}, want {want}"
+                                );
+                            }
+                        }
+                        // The padding beyond each row (or column) of C is left alone.
+                        let (outer, inner) = match layout {
+                            CblasRowMajor => (m, n),
+                            CblasColMajor => (n, m),
+                        };
+                        if beta != 0.0 {
+                            for o in 0..outer {
+                                for pad in inner..ldc {
+                                    assert_eq!(c[o * ldc + pad], c0[o * ldc + pad] as f32);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dgemv_and_sdot_match_the_definition_with_negative_increments() {
+        let (m, n) = (7, 11);
+        let a = values(m * n, 4);
+        let x = values(2 * n, 5);
+        let y0 = values(3 * n, 6);
+        for trans in [CblasNoTrans, CblasTrans] {
+            let (rows, cols) = if matches!(trans, CblasNoTrans) {
+                (m, n)
+            } else {
+                (n, m)
+            };
+            let mut y = y0.clone();
+            // SAFETY: x holds cols elements 2 apart, y rows elements 3 apart (walked backwards).
+            unsafe {
+                cblas_dgemv(
+                    CblasRowMajor,
+                    trans,
+                    m as c_int,
+                    n as c_int,
+                    2.0,
+                    a.as_ptr(),
+                    n as c_int,
+                    x.as_ptr(),
+                    2,
+                    0.25,
+                    y.as_mut_ptr(),
+                    -3,
+                );
+            }
+            for i in 0..rows {
+                let sum: f64 = (0..cols)
+                    .map(|l| at(&a, CblasRowMajor, trans, n, i, l) * x[2 * l])
+                    .sum();
+                // A negative increment: element i sits at (rows − 1 − i)·3.
+                let slot = (rows - 1 - i) * 3;
+                let want = 2.0 * sum + 0.25 * y0[slot];
+                assert!(
+                    (y[slot] - want).abs() < 1e-9,
+                    "{trans:?}: y[{i}] = {}, want {want}",
+                    y[slot]
+                );
+            }
+        }
+        let xs: Vec<f32> = (1..=5).map(|v| v as f32).collect();
+        let ys: Vec<f32> = vec![1.0, 0.0, 2.0, 0.0, 3.0];
+        // SAFETY: 3 elements 2 apart in each.
+        let forward = unsafe { cblas_sdot(3, xs.as_ptr(), 2, ys.as_ptr(), 2) };
+        assert_eq!(forward, 1.0 + 3.0 * 2.0 + 5.0 * 3.0);
+        // SAFETY: as above, x walked from its far end.
+        let crossed = unsafe { cblas_sdot(3, xs.as_ptr(), -2, ys.as_ptr(), 2) };
+        assert_eq!(crossed, 5.0 + 3.0 * 2.0 + 3.0);
+    }
+
+    #[test]
+    fn an_empty_sum_scales_c_by_beta_or_clears_it() {
+        for (beta, want) in [(2.0f32, [2.0, 4.0]), (0.0, [0.0, 0.0])] {
+            let mut c = if beta == 0.0 {
+                [f32::NAN; 2]
+            } else {
+                [1.0, 2.0]
+            };
+            // SAFETY: k = 0, so A and B are not read; C is 2×1.
+            unsafe {
+                cblas_sgemm(
+                    CblasRowMajor,
+                    CblasNoTrans,
+                    CblasNoTrans,
+                    2,
+                    1,
+                    0,
+                    1.0,
+                    std::ptr::null(),
+                    1,
+                    std::ptr::null(),
+                    1,
+                    beta,
+                    c.as_mut_ptr(),
+                    1,
+                );
+            }
+            assert_eq!(c, want);
+        }
+    }
+
+    /// The agents' products reach this module: a burn product on the agents' device counts
+    /// here and gives the right values. (Products on rayon threads would count elsewhere.)
+    #[cfg(not(any(feature = "flex", feature = "threads")))]
+    #[test]
+    fn the_agents_matrix_products_come_here() {
+        use burn::prelude::*;
+        let device = crate::agents::nets::cpu_device();
+        let (m, k, n) = (20, 30, 10);
+        let a: Vec<f32> = values(m * k, 7).iter().map(|v| *v as f32).collect();
+        let b: Vec<f32> = values(k * n, 8).iter().map(|v| *v as f32).collect();
+        let ta = Tensor::<2>::from_data(TensorData::new(a.clone(), [m, k]), &device);
+        let tb = Tensor::<2>::from_data(TensorData::new(b.clone(), [k, n]), &device);
+        let before = products();
+        let got: Vec<f32> = ta
+            .matmul(tb)
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 values");
+        assert!(
+            products() > before,
+            "the product did not come through cblas_sgemm"
+        );
+        for i in 0..m {
+            for j in 0..n {
+                let want: f32 = (0..k).map(|l| a[i * k + l] * b[l * n + j]).sum();
+                assert!((got[i * n + j] - want).abs() < 1e-4 * (1.0 + want.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn zgemm_conjugates_what_it_is_asked_to() {
+        // [1+2i, 3−i] (1×2, row major) times the conjugate transpose of the same row: |a|².
+        let a: Vec<c_double_complex> = vec![[1.0, 2.0], [3.0, -1.0]];
+        let mut c: Vec<c_double_complex> = vec![[9.0, 9.0]];
+        let (one, zero) = ([1.0, 0.0], [0.0, 0.0]);
+        // SAFETY: 1×2 and 2×1 (as the conjugate transpose of a 1×2) into 1×1.
+        unsafe {
+            cblas_zgemm(
+                CblasRowMajor,
+                CblasNoTrans,
+                CblasConjTrans,
+                1,
+                1,
+                2,
+                &one,
+                a.as_ptr(),
+                2,
+                a.as_ptr(),
+                2,
+                &zero,
+                c.as_mut_ptr(),
+                1,
+            );
+        }
+        assert_eq!(c[0], [5.0 + 10.0, 0.0]);
+    }
+}
