@@ -10,8 +10,9 @@
 //! ones, strided views) stay with its own `matrixmultiply`.
 //!
 //! Only the eight routines ndarray 0.17 calls are here: `?gemm` for `s`, `d`, `c`, `z`,
-//! `?gemv` and `?dot` for `s` and `d`. The results agree with `matrixmultiply`'s to float
-//! rounding (the sums run in another order), not bit for bit.
+//! `?gemv` and `?dot` for `s` and `d`. On the project's machine type the products equal
+//! `matrixmultiply`'s bit for bit when the inner dimension is 256 or less (every product of a
+//! two-thread update); longer sums are split at other points and differ in the last bits.
 
 use std::cell::Cell;
 
@@ -512,6 +513,98 @@ mod tests {
         // SAFETY: as above, x walked from its far end.
         let crossed = unsafe { cblas_sdot(3, xs.as_ptr(), -2, ys.as_ptr(), 2) };
         assert_eq!(crossed, 5.0 + 3.0 * 2.0 + 3.0);
+    }
+
+    /// On the shapes of an update (hidden 256, batches of 500 and 250, RILI's widest input 62),
+    /// in the three forms a forward and a backward pass use, the products equal
+    /// `matrixmultiply`'s (which did every product before) bit for bit when the inner
+    /// dimension is at most 256, as in every product of a two-thread update: both kernels then
+    /// sum each element in one chain of fused multiply-adds in the same order. With 500 (a
+    /// one-thread update's weight gradients) the two split the sum at other points, and the
+    /// last bits differ. (The split points follow the cache sizes: this is what the project's
+    /// machine type gives.)
+    #[test]
+    fn the_update_shapes_give_matrixmultiplys_products() {
+        // (m, k, n, A transposed, B transposed): x·W, g·Wᵀ, xᵀ·g.
+        let shapes = [
+            (500, 62, 256, false, false),
+            (500, 256, 256, false, false),
+            (250, 256, 4, false, false),
+            (500, 256, 256, false, true),
+            (500, 256, 62, false, true),
+            (256, 500, 256, true, false),
+            (256, 250, 256, true, false),
+            (62, 250, 256, true, false),
+        ];
+        for (m, k, n, ta, tb) in shapes {
+            let a: Vec<f32> = values(m * k, 9).iter().map(|v| *v as f32 * 0.37).collect();
+            let b: Vec<f32> = values(k * n, 10).iter().map(|v| *v as f32 * 0.11).collect();
+            // op(A) is m×k: stored k×m (row major) when transposed, so its leading dimension
+            // is m; likewise B.
+            let (lda, a_rs, a_cs) = if ta {
+                (m, 1, m as isize)
+            } else {
+                (k, k as isize, 1)
+            };
+            let (ldb, b_rs, b_cs) = if tb {
+                (k, 1, k as isize)
+            } else {
+                (n, n as isize, 1)
+            };
+            let trans = |t: bool| if t { CblasTrans } else { CblasNoTrans };
+            let mut ours = vec![f32::NAN; m * n];
+            let mut theirs = vec![f32::NAN; m * n];
+            // SAFETY: both describe the same row-major buffers of the sizes above.
+            unsafe {
+                cblas_sgemm(
+                    CblasRowMajor,
+                    trans(ta),
+                    trans(tb),
+                    m as c_int,
+                    n as c_int,
+                    k as c_int,
+                    1.0,
+                    a.as_ptr(),
+                    lda as c_int,
+                    b.as_ptr(),
+                    ldb as c_int,
+                    0.0,
+                    ours.as_mut_ptr(),
+                    n as c_int,
+                );
+                matrixmultiply::sgemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    a.as_ptr(),
+                    a_rs,
+                    a_cs,
+                    b.as_ptr(),
+                    b_rs,
+                    b_cs,
+                    0.0,
+                    theirs.as_mut_ptr(),
+                    n as isize,
+                    1,
+                );
+            }
+            let what = format!("{m}×{k}·{k}×{n} (A transposed {ta}, B transposed {tb})");
+            if k <= 256 {
+                let differ = ours
+                    .iter()
+                    .zip(&theirs)
+                    .filter(|(x, y)| x.to_bits() != y.to_bits());
+                assert_eq!(differ.count(), 0, "{what}: elements differ");
+            } else {
+                for (x, y) in ours.iter().zip(&theirs) {
+                    assert!(
+                        (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                        "{what}: {x} against {y}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
