@@ -126,7 +126,7 @@ fn vector<T>(x: *const T, len: c_int, inc: c_int) -> (*const T, isize) {
 /// # Safety
 /// As CBLAS requires.
 #[expect(clippy::too_many_arguments)]
-unsafe fn gemv_any<T: 'static + Copy + PartialEq>(
+unsafe fn gemv_any<T: 'static + Copy + PartialEq + std::ops::Mul<Output = T>>(
     layout: CBLAS_LAYOUT,
     trans: CBLAS_TRANSPOSE,
     (m, n): (c_int, c_int),
@@ -147,12 +147,23 @@ unsafe fn gemv_any<T: 'static + Copy + PartialEq>(
     let (a_rs, a_cs) = strides(layout, trans, lda);
     let (x, x_step) = vector(x, cols, incx);
     let (y, y_step) = vector(y.cast_const(), rows, incy);
+    if cols <= 0 {
+        // An empty sum: y ← β y (and y ← 0 for β = 0).
+        for i in 0..rows as isize {
+            // SAFETY: element i of the caller's y.
+            unsafe {
+                let e = y.cast_mut().offset(i * y_step);
+                *e = if beta == zero { zero } else { beta * *e };
+            }
+        }
+        return;
+    }
     // SAFETY: the caller's matrix and vectors, described by the same strides.
     unsafe {
         gemm::gemm(
             rows as usize,
             1,
-            cols.max(0) as usize,
+            cols as usize,
             y.cast_mut(),
             1,
             y_step,
@@ -635,6 +646,29 @@ mod tests {
                 );
             }
             assert_eq!(c, want);
+            let mut y = if beta == 0.0 {
+                [f32::NAN; 2]
+            } else {
+                [1.0, 2.0]
+            };
+            // SAFETY: n = 0, so A and x are not read; y holds 2.
+            unsafe {
+                cblas_sgemv(
+                    CblasRowMajor,
+                    CblasNoTrans,
+                    2,
+                    0,
+                    1.0,
+                    std::ptr::null(),
+                    1,
+                    std::ptr::null(),
+                    1,
+                    beta,
+                    y.as_mut_ptr(),
+                    1,
+                );
+            }
+            assert_eq!(y, want);
         }
     }
 
