@@ -203,8 +203,11 @@ unsafe fn dot_any<T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<
     sum
 }
 
-macro_rules! real_routines {
-    ($t:ty, $gemm:ident, $gemv:ident, $dot:ident) => {
+/// Defines a `?gemm`: `$scalar` is how CBLAS passes α and β (by value for real types, by
+/// pointer for complex ones), `$read` turns it into a `$elem` (gemm's element type, laid out as
+/// CBLAS's `$t`).
+macro_rules! gemm_routine {
+    ($gemm:ident, $t:ty, $scalar:ty, $elem:ty, $read:expr, $zero:expr) => {
         /// CBLAS's routine of this name, for ndarray (see the module's documentation).
         ///
         /// # Safety
@@ -217,32 +220,69 @@ macro_rules! real_routines {
             m: c_int,
             n: c_int,
             k: c_int,
-            alpha: $t,
+            alpha: $scalar,
             a: *const $t,
             lda: c_int,
             b: *const $t,
             ldb: c_int,
-            beta: $t,
+            beta: $scalar,
             c: *mut $t,
             ldc: c_int,
         ) {
-            // SAFETY: passed on as the caller gave them.
+            // SAFETY: passed on as the caller gave them; `$elem` has `$t`'s layout.
             unsafe {
                 gemm_any(
                     layout,
                     transa,
                     transb,
                     (m, n, k),
-                    alpha,
-                    (a, lda),
-                    (b, ldb),
-                    beta,
-                    (c, ldc),
-                    0.0,
+                    $read(alpha),
+                    (a.cast::<$elem>(), lda),
+                    (b.cast::<$elem>(), ldb),
+                    $read(beta),
+                    (c.cast::<$elem>(), ldc),
+                    $zero,
                 )
             }
         }
+    };
+}
 
+/// A real scalar, passed by value.
+fn by_value<T>(v: T) -> T {
+    v
+}
+
+/// A complex scalar, passed as a pointer to `[re, im]`.
+///
+/// # Safety
+/// `p` must point to two floats of `C`'s parts (`Complex` is `repr(C)`).
+unsafe fn by_pointer<C: Copy, T>(p: *const T) -> C {
+    // SAFETY: as the caller promises.
+    unsafe { *p.cast::<C>() }
+}
+
+gemm_routine!(cblas_sgemm, c_float, c_float, c_float, by_value, 0.0);
+gemm_routine!(cblas_dgemm, c_double, c_double, c_double, by_value, 0.0);
+gemm_routine!(
+    cblas_cgemm,
+    c_float_complex,
+    *const c_float_complex,
+    c32,
+    by_pointer::<c32, _>,
+    c32::new(0.0, 0.0)
+);
+gemm_routine!(
+    cblas_zgemm,
+    c_double_complex,
+    *const c_double_complex,
+    c64,
+    by_pointer::<c64, _>,
+    c64::new(0.0, 0.0)
+);
+
+macro_rules! vector_routines {
+    ($t:ty, $gemv:ident, $dot:ident) => {
         /// CBLAS's routine of this name, for ndarray (see the module's documentation).
         ///
         /// # Safety
@@ -296,55 +336,8 @@ macro_rules! real_routines {
     };
 }
 
-real_routines!(c_float, cblas_sgemm, cblas_sgemv, cblas_sdot);
-real_routines!(c_double, cblas_dgemm, cblas_dgemv, cblas_ddot);
-
-macro_rules! complex_gemm {
-    ($t:ty, $c:ty, $gemm:ident) => {
-        /// CBLAS's routine of this name, for ndarray (see the module's documentation).
-        ///
-        /// # Safety
-        /// As CBLAS requires of its callers.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $gemm(
-            layout: CBLAS_LAYOUT,
-            transa: CBLAS_TRANSPOSE,
-            transb: CBLAS_TRANSPOSE,
-            m: c_int,
-            n: c_int,
-            k: c_int,
-            alpha: *const $t,
-            a: *const $t,
-            lda: c_int,
-            b: *const $t,
-            ldb: c_int,
-            beta: *const $t,
-            c: *mut $t,
-            ldc: c_int,
-        ) {
-            // SAFETY: `[re, im]` pairs have the layout of `Complex` (`repr(C)`, two floats);
-            // the scalars are read through the caller's pointers.
-            unsafe {
-                let (alpha, beta) = (*alpha.cast::<$c>(), *beta.cast::<$c>());
-                gemm_any(
-                    layout,
-                    transa,
-                    transb,
-                    (m, n, k),
-                    alpha,
-                    (a.cast::<$c>(), lda),
-                    (b.cast::<$c>(), ldb),
-                    beta,
-                    (c.cast::<$c>(), ldc),
-                    <$c>::new(0.0, 0.0),
-                )
-            }
-        }
-    };
-}
-
-complex_gemm!(c_float_complex, c32, cblas_cgemm);
-complex_gemm!(c_double_complex, c64, cblas_zgemm);
+vector_routines!(c_float, cblas_sgemv, cblas_sdot);
+vector_routines!(c_double, cblas_dgemv, cblas_ddot);
 
 #[cfg(test)]
 mod tests {
@@ -375,6 +368,43 @@ mod tests {
         match layout {
             CblasRowMajor => x[r * ld + c],
             CblasColMajor => x[c * ld + r],
+        }
+    }
+
+    /// `cblas_sgemm` with `usize` sizes and slices.
+    ///
+    /// # Safety
+    /// The slices must hold the matrices the sizes and leading dimensions describe.
+    #[expect(clippy::too_many_arguments)]
+    unsafe fn sgemm(
+        layout: CBLAS_LAYOUT,
+        (ta, tb): (CBLAS_TRANSPOSE, CBLAS_TRANSPOSE),
+        (m, n, k): (usize, usize, usize),
+        alpha: f32,
+        (a, lda): (&[f32], usize),
+        (b, ldb): (&[f32], usize),
+        beta: f32,
+        (c, ldc): (&mut [f32], usize),
+    ) {
+        let int = |v: usize| c_int::try_from(v).expect("a size that fits a C int");
+        // SAFETY: as the caller promises.
+        unsafe {
+            cblas_sgemm(
+                layout,
+                ta,
+                tb,
+                int(m),
+                int(n),
+                int(k),
+                alpha,
+                a.as_ptr(),
+                int(lda),
+                b.as_ptr(),
+                int(ldb),
+                beta,
+                c.as_mut_ptr(),
+                int(ldc),
+            );
         }
     }
 
@@ -416,21 +446,15 @@ mod tests {
                         let before = products();
                         // SAFETY: buffers sized for the shapes and leading dimensions above.
                         unsafe {
-                            cblas_sgemm(
+                            sgemm(
                                 layout,
-                                ta,
-                                tb,
-                                m as c_int,
-                                n as c_int,
-                                k as c_int,
+                                (ta, tb),
+                                (m, n, k),
                                 1.5,
-                                af.as_ptr(),
-                                lda as c_int,
-                                bf.as_ptr(),
-                                ldb as c_int,
+                                (&af, lda),
+                                (&bf, ldb),
                                 beta,
-                                c.as_mut_ptr(),
-                                ldc as c_int,
+                                (&mut c, ldc),
                             );
                         }
                         assert!(products() > before);
@@ -567,21 +591,15 @@ mod tests {
             let mut theirs = vec![f32::NAN; m * n];
             // SAFETY: both describe the same row-major buffers of the sizes above.
             unsafe {
-                cblas_sgemm(
+                sgemm(
                     CblasRowMajor,
-                    trans(ta),
-                    trans(tb),
-                    m as c_int,
-                    n as c_int,
-                    k as c_int,
+                    (trans(ta), trans(tb)),
+                    (m, n, k),
                     1.0,
-                    a.as_ptr(),
-                    lda as c_int,
-                    b.as_ptr(),
-                    ldb as c_int,
+                    (&a, lda),
+                    (&b, ldb),
                     0.0,
-                    ours.as_mut_ptr(),
-                    n as c_int,
+                    (&mut ours, n),
                 );
                 matrixmultiply::sgemm(
                     m,
@@ -621,36 +639,31 @@ mod tests {
     #[test]
     fn an_empty_sum_scales_c_by_beta_or_clears_it() {
         for (beta, want) in [(2.0f32, [2.0, 4.0]), (0.0, [0.0, 0.0])] {
-            let mut c = if beta == 0.0 {
-                [f32::NAN; 2]
-            } else {
-                [1.0, 2.0]
+            // With β = 0, the old values must not be read: NaN there would show.
+            let fresh = || {
+                if beta == 0.0 {
+                    [f32::NAN; 2]
+                } else {
+                    [1.0, 2.0]
+                }
             };
+            let mut c = fresh();
             // SAFETY: k = 0, so A and B are not read; C is 2×1.
             unsafe {
-                cblas_sgemm(
+                let pass = (CblasNoTrans, CblasNoTrans);
+                sgemm(
                     CblasRowMajor,
-                    CblasNoTrans,
-                    CblasNoTrans,
-                    2,
-                    1,
-                    0,
+                    pass,
+                    (2, 1, 0),
                     1.0,
-                    std::ptr::null(),
-                    1,
-                    std::ptr::null(),
-                    1,
+                    (&[], 1),
+                    (&[], 1),
                     beta,
-                    c.as_mut_ptr(),
-                    1,
+                    (&mut c, 1),
                 );
             }
             assert_eq!(c, want);
-            let mut y = if beta == 0.0 {
-                [f32::NAN; 2]
-            } else {
-                [1.0, 2.0]
-            };
+            let mut y = fresh();
             // SAFETY: n = 0, so A and x are not read; y holds 2.
             unsafe {
                 cblas_sgemv(
