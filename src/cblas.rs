@@ -14,20 +14,20 @@
 //! `matrixmultiply`'s bit for bit when the inner dimension is 256 or less (every product of a
 //! two-thread update); longer sums are split at other points and differ in the last bits.
 
-use std::cell::Cell;
-
 use cblas_sys::{CBLAS_LAYOUT, CBLAS_TRANSPOSE, c_double_complex, c_float_complex};
 use gemm::{Parallelism, c32, c64};
 use libc::{c_double, c_float, c_int};
 
+#[cfg(test)]
 thread_local! {
     /// Matrix products done here on this thread (all four `?gemm`), so that a test can tell
     /// that ndarray's products reach this module.
-    static PRODUCTS: Cell<u64> = const { Cell::new(0) };
+    static PRODUCTS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
 }
 
 /// The number of `?gemm` calls this thread has made so far.
-pub fn products() -> u64 {
+#[cfg(test)]
+fn products() -> u64 {
     PRODUCTS.get()
 }
 
@@ -59,6 +59,7 @@ unsafe fn gemm_any<T: 'static + Copy + PartialEq + std::ops::Mul<Output = T>>(
     (c, ldc): (*mut T, c_int),
     zero: T,
 ) {
+    #[cfg(test)]
     PRODUCTS.set(PRODUCTS.get() + 1);
     if m <= 0 || n <= 0 {
         return;
