@@ -42,7 +42,67 @@ fn strides(layout: CBLAS_LAYOUT, trans: CBLAS_TRANSPOSE, ld: c_int) -> (isize, i
     }
 }
 
-/// `C ← α op(A) op(B) + β C` on `gemm`, for any of its element types; `zero` is `T`'s zero.
+/// A matrix as `gemm` sees it: its first element and its row and column strides.
+type Strided<P> = (P, isize, isize);
+
+/// `C ← α A B + β C` for an `m × k` A and a `k × n` B given by strides, with A or B
+/// conjugated when asked; `zero` is `T`'s zero. The one place that calls `gemm`.
+///
+/// # Safety
+/// The pointers and strides must describe matrices of those sizes.
+#[expect(clippy::too_many_arguments)]
+unsafe fn product<T: 'static + Copy + PartialEq + std::ops::Mul<Output = T>>(
+    (m, n, k): (usize, usize, usize),
+    alpha: T,
+    (a, a_rs, a_cs): Strided<*const T>,
+    (b, b_rs, b_cs): Strided<*const T>,
+    beta: T,
+    (c, c_rs, c_cs): Strided<*mut T>,
+    zero: T,
+    (conj_a, conj_b): (bool, bool),
+) {
+    if k == 0 {
+        // An empty sum: C ← β C (and C ← 0 for β = 0, whatever C held).
+        for i in 0..m as isize {
+            for j in 0..n as isize {
+                // SAFETY: element (i, j) of the caller's C.
+                unsafe {
+                    let e = c.offset(i * c_rs + j * c_cs);
+                    *e = if beta == zero { zero } else { beta * *e };
+                }
+            }
+        }
+        return;
+    }
+    // gemm computes dst ← α·dst + β·lhs·rhs: BLAS's α and β change places. With β = 0, BLAS
+    // does not read C (it may hold anything), and neither does gemm without `read_dst`.
+    // SAFETY: the caller's matrices, described by the same strides.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c,
+            c_cs,
+            c_rs,
+            beta != zero,
+            a,
+            a_cs,
+            a_rs,
+            b,
+            b_cs,
+            b_rs,
+            beta,
+            alpha,
+            false,
+            conj_a,
+            conj_b,
+            Parallelism::None,
+        );
+    }
+}
+
+/// `C ← α op(A) op(B) + β C` as CBLAS's `?gemm` asks, for any of gemm's element types.
 ///
 /// # Safety
 /// The pointers and leading dimensions must describe matrices as CBLAS requires.
@@ -67,45 +127,18 @@ unsafe fn gemm_any<T: 'static + Copy + PartialEq + std::ops::Mul<Output = T>>(
     let (a_rs, a_cs) = strides(layout, transa, lda);
     let (b_rs, b_cs) = strides(layout, transb, ldb);
     let (c_rs, c_cs) = strides(layout, CBLAS_TRANSPOSE::CblasNoTrans, ldc);
-    if k <= 0 {
-        // An empty sum: C ← β C (and C ← 0 for β = 0, whatever C held).
-        for i in 0..m as isize {
-            for j in 0..n as isize {
-                // SAFETY: element (i, j) of the caller's C.
-                unsafe {
-                    let e = c.offset(i * c_rs + j * c_cs);
-                    *e = if beta == zero { zero } else { beta * *e };
-                }
-            }
-        }
-        return;
-    }
-    let conj_a = matches!(transa, CBLAS_TRANSPOSE::CblasConjTrans);
-    let conj_b = matches!(transb, CBLAS_TRANSPOSE::CblasConjTrans);
-    // gemm computes dst ← α·dst + β·lhs·rhs: BLAS's α and β change places. With β = 0, BLAS
-    // does not read C (it may hold anything), and neither does gemm without `read_dst`.
+    let conj = |t| matches!(t, CBLAS_TRANSPOSE::CblasConjTrans);
     // SAFETY: the caller's matrices, described by the same strides.
     unsafe {
-        gemm::gemm(
-            m as usize,
-            n as usize,
-            k as usize,
-            c,
-            c_cs,
-            c_rs,
-            beta != zero,
-            a,
-            a_cs,
-            a_rs,
-            b,
-            b_cs,
-            b_rs,
-            beta,
+        product(
+            (m as usize, n as usize, k.max(0) as usize),
             alpha,
-            false,
-            conj_a,
-            conj_b,
-            Parallelism::None,
+            (a, a_rs, a_cs),
+            (b, b_rs, b_cs),
+            beta,
+            (c, c_rs, c_cs),
+            zero,
+            (conj(transa), conj(transb)),
         );
     }
 }
@@ -148,39 +181,17 @@ unsafe fn gemv_any<T: 'static + Copy + PartialEq + std::ops::Mul<Output = T>>(
     let (a_rs, a_cs) = strides(layout, trans, lda);
     let (x, x_step) = vector(x, cols, incx);
     let (y, y_step) = vector(y.cast_const(), rows, incy);
-    if cols <= 0 {
-        // An empty sum: y ← β y (and y ← 0 for β = 0).
-        for i in 0..rows as isize {
-            // SAFETY: element i of the caller's y.
-            unsafe {
-                let e = y.cast_mut().offset(i * y_step);
-                *e = if beta == zero { zero } else { beta * *e };
-            }
-        }
-        return;
-    }
     // SAFETY: the caller's matrix and vectors, described by the same strides.
     unsafe {
-        gemm::gemm(
-            rows as usize,
-            1,
-            cols as usize,
-            y.cast_mut(),
-            1,
-            y_step,
-            beta != zero,
-            a,
-            a_cs,
-            a_rs,
-            x,
-            1,
-            x_step,
-            beta,
+        product(
+            (rows as usize, 1, cols.max(0) as usize),
             alpha,
-            false,
-            matches!(trans, CBLAS_TRANSPOSE::CblasConjTrans),
-            false,
-            Parallelism::None,
+            (a, a_rs, a_cs),
+            (x, x_step, 1),
+            beta,
+            (y.cast_mut(), y_step, 1),
+            zero,
+            (matches!(trans, CBLAS_TRANSPOSE::CblasConjTrans), false),
         );
     }
 }
