@@ -6,6 +6,8 @@
 
 pub mod agent;
 pub mod checkpoint;
+#[cfg(not(feature = "flex"))]
+pub mod dense;
 pub mod lili;
 pub mod memory;
 pub mod nets;

@@ -49,6 +49,22 @@ impl Mlp {
         let last = self.layers.len() - 1;
         let mut x = x;
         for (i, layer) in self.layers.iter().enumerate() {
+            let relu = i < last && self.activation == Activation::Relu;
+            x = dense_layer(layer, x, relu);
+            if i < last && self.activation == Activation::Tanh {
+                x = fast_tanh(x);
+            }
+        }
+        x
+    }
+
+    /// [`Mlp::forward`] from burn's own layers (a product, an addition, a ReLU), which the
+    /// fused layer is checked against.
+    #[cfg(test)]
+    pub fn forward_burn(&self, x: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        let mut x = x;
+        for (i, layer) in self.layers.iter().enumerate() {
             x = layer.forward(x);
             if i < last {
                 x = match self.activation {
@@ -58,6 +74,21 @@ impl Mlp {
             }
         }
         x
+    }
+}
+
+/// `layer(x)`, then ReLU when `relu`: one fused operation on the ndarray backend
+/// ([`super::dense`]), burn's layer and ReLU on flex.
+fn dense_layer(layer: &Linear, x: Tensor<2>, relu: bool) -> Tensor<2> {
+    #[cfg(not(feature = "flex"))]
+    if let Some(b) = &layer.bias {
+        return super::dense::dense(x, layer.weight.val(), b.val(), relu);
+    }
+    let y = layer.forward(x);
+    if relu {
+        burn::tensor::activation::relu(y)
+    } else {
+        y
     }
 }
 

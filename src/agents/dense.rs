@@ -1,0 +1,330 @@
+//! A dense layer `act(x·W + b)` as one burn operation with a backward pass of its own, for the
+//! ndarray backend (a backend extension, see burn's `#[backend_extension]`).
+//!
+//! burn builds a layer from a matrix product, a broadcast addition and a ReLU, each its own
+//! allocation and autodiff node; the product first copies any transposed operand (every
+//! product of a backward pass has one) into a fresh array, element by element. A profile of the
+//! SAC update put 9% of its time in those copies, 9% in ReLU's backward pass (a mask, then a
+//! fill) and 7% in additions. Here the bias is written into the output, the product added onto
+//! it, and ReLU applied in the same buffer; the backward pass masks the gradient once and hands
+//! the transposed operands to the matrix product as they are (ndarray passes their layout on
+//! to BLAS).
+//!
+//! The results are burn's to float rounding: the same products and sums, some in another order
+//! (a test compares values and gradients).
+
+// burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
+#![allow(deprecated)]
+
+use burn::backend::TensorMetadata;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::ndarray::NdArrayTensor;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, AutodiffBackend, Backend, Dispatch, NdArray, backend_extension};
+use burn::prelude::*;
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayViewD, Axis, Ix1, Ix2, Zip};
+
+/// The layer as a burn operation.
+#[backend_extension(NdArray, Autodiff)]
+pub trait DenseOps: Backend {
+    /// `x·w + b`, then ReLU when `relu`: `[n, i]`, `[i, o]`, `[o]` -> `[n, o]`.
+    fn dense(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        relu: bool,
+    ) -> FloatTensor<Self>;
+}
+
+/// `x·w + b` (then ReLU when `relu`) for tensors of `[n, i]`, `[i, o]` and `[o]`.
+pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, relu: bool) -> Tensor<2> {
+    Tensor::from_dispatch(<Dispatch as DenseOps>::dense(
+        x.into_dispatch(),
+        w.into_dispatch(),
+        b.into_dispatch(),
+        relu,
+    ))
+}
+
+fn view(t: &NdArrayTensor) -> ArrayViewD<'_, f32> {
+    match t {
+        NdArrayTensor::F32(s) => s.view(),
+        other => panic!("dense layers take f32 tensors, not {:?}", other.dtype()),
+    }
+}
+
+fn matrix(t: &NdArrayTensor) -> ArrayView2<'_, f32> {
+    view(t).into_dimensionality::<Ix2>().expect("a matrix")
+}
+
+fn vector(t: &NdArrayTensor) -> ArrayView1<'_, f32> {
+    view(t).into_dimensionality::<Ix1>().expect("a vector")
+}
+
+fn tensor2(a: Array2<f32>) -> NdArrayTensor {
+    a.into_dyn().into_shared().into()
+}
+
+fn tensor1(a: Array1<f32>) -> NdArrayTensor {
+    a.into_dyn().into_shared().into()
+}
+
+/// burn's ReLU, `clamp_min(0)`: NaN and −0 stay as they are.
+#[inline(always)]
+fn relu(v: f32) -> f32 {
+    if v < 0.0 { 0.0 } else { v }
+}
+
+impl DenseOps for NdArray {
+    fn dense(x: NdArrayTensor, w: NdArrayTensor, b: NdArrayTensor, act: bool) -> NdArrayTensor {
+        let (x, w, b) = (matrix(&x), matrix(&w), vector(&b));
+        let (n, o) = (x.nrows(), w.ncols());
+        assert_eq!(
+            x.ncols(),
+            w.nrows(),
+            "a dense layer's input and weight do not fit"
+        );
+        assert_eq!(b.len(), o, "a dense layer's weight and bias do not fit");
+        let mut out = b.broadcast((n, o)).expect("bias rows").to_owned();
+        ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
+        if act {
+            out.mapv_inplace(relu);
+        }
+        tensor2(out)
+    }
+}
+
+/// The backward pass: from the output's gradient `g`, `x`'s (`g·wᵀ`), `w`'s (`xᵀ·g`) and
+/// `b`'s (the column sums of `g`), with `g` masked where ReLU's output was not positive.
+#[derive(Debug)]
+struct DenseBackward;
+
+/// What the backward pass keeps: `x` and `w` when the other needs a gradient, and the output
+/// of a ReLU layer.
+#[derive(Clone, Debug)]
+struct DenseState {
+    x: Option<NdArrayTensor>,
+    w: Option<NdArrayTensor>,
+    out: Option<NdArrayTensor>,
+}
+
+impl Backward<NdArray, 3> for DenseBackward {
+    type State = DenseState;
+
+    fn backward(self, ops: Ops<DenseState, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let g = grads.consume::<NdArray>(&ops.node);
+        let g = matrix(&g);
+        let g = match &ops.state.out {
+            // burn's ReLU backward: zero where the output is ≤ 0.
+            Some(out) => Zip::from(&g)
+                .and(&matrix(out))
+                .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g }),
+            None => g.to_owned(),
+        };
+        let [px, pw, pb] = ops.parents;
+        if let Some(node) = px {
+            let w = ops
+                .state
+                .w
+                .as_ref()
+                .expect("w is kept when x needs a gradient");
+            let w = matrix(w);
+            let mut dx = Array2::zeros((g.nrows(), w.nrows()));
+            ndarray::linalg::general_mat_mul(1.0, &g, &w.t(), 0.0, &mut dx);
+            grads.register::<NdArray>(node.id, tensor2(dx));
+        }
+        if let Some(node) = pw {
+            let x = ops
+                .state
+                .x
+                .as_ref()
+                .expect("x is kept when w needs a gradient");
+            let x = matrix(x);
+            let mut dw = Array2::zeros((x.ncols(), g.ncols()));
+            ndarray::linalg::general_mat_mul(1.0, &x.t(), &g, 0.0, &mut dw);
+            grads.register::<NdArray>(node.id, tensor2(dw));
+        }
+        if let Some(node) = pb {
+            grads.register::<NdArray>(node.id, tensor1(g.sum_axis(Axis(0))));
+        }
+    }
+}
+
+impl<C: CheckpointStrategy> DenseOps for Autodiff<NdArray, C> {
+    fn dense(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        act: bool,
+    ) -> FloatTensor<Self> {
+        let (x_tracked, w_tracked) = (x.is_tracked(), w.is_tracked());
+        let prep = DenseBackward
+            .prepare::<C>([x.node(), w.node(), b.node()])
+            .compute_bound()
+            .stateful();
+        let (x, w, b) = (Self::inner(x), Self::inner(w), Self::inner(b));
+        match prep {
+            OpsKind::Tracked(prep) => {
+                let out = NdArray::dense(x.clone(), w.clone(), b, act);
+                let state = DenseState {
+                    x: w_tracked.then_some(x),
+                    w: x_tracked.then_some(w),
+                    out: act.then(|| out.clone()),
+                };
+                prep.finish(state, out)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(NdArray::dense(x, w, b, act)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::prelude::*;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    use super::dense;
+    use crate::agents::nets::{Activation, Mlp, cpu_device, matrix, normal_vec, values};
+
+    fn close(a: &[f32], b: &[f32], what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-5 * (1.0 + x.abs().max(y.abs())),
+                "{what}[{i}]: {x} against burn's {y}"
+            );
+        }
+    }
+
+    /// Values and gradients of `x`, `w`, `b` for the loss `Σ out ⊙ r`, by `layer`.
+    fn run(
+        layer: impl Fn(Tensor<2>, Tensor<2>, Tensor<1>) -> Tensor<2>,
+        transposed_x: bool,
+    ) -> [Vec<f32>; 4] {
+        let device = cpu_device();
+        let mut rng = StdRng::seed_from_u64(5);
+        let (n, i, o) = (9, 6, 4);
+        let x = if transposed_x {
+            // A transposed view, as backward passes hand to products.
+            matrix(normal_vec(n * i, &mut rng), i, n, &device).transpose()
+        } else {
+            matrix(normal_vec(n * i, &mut rng), n, i, &device)
+        };
+        let x = Tensor::from_inner(x.inner()).require_grad();
+        let w = matrix(normal_vec(i * o, &mut rng), i, o, &device).require_grad();
+        let b =
+            Tensor::<1>::from_floats(normal_vec(o, &mut rng).as_slice(), &device).require_grad();
+        let r = matrix(normal_vec(n * o, &mut rng), n, o, &device);
+        let out = layer(x.clone(), w.clone(), b.clone());
+        let grads = (out.clone() * r).sum().backward();
+        let grad = |t: &Tensor<2>| values(t.grad(&grads).expect("a gradient"));
+        [
+            values(out.inner()),
+            grad(&x),
+            grad(&w),
+            values(b.grad(&grads).expect("the bias's gradient")),
+        ]
+    }
+
+    fn burns(relu: bool) -> impl Fn(Tensor<2>, Tensor<2>, Tensor<1>) -> Tensor<2> {
+        move |x, w, b| {
+            let y = x.matmul(w) + b.unsqueeze();
+            if relu {
+                burn::tensor::activation::relu(y)
+            } else {
+                y
+            }
+        }
+    }
+
+    #[test]
+    fn values_and_gradients_are_burns() {
+        for relu in [false, true] {
+            for transposed in [false, true] {
+                let ours = run(|x, w, b| dense(x, w, b, relu), transposed);
+                let theirs = run(burns(relu), transposed);
+                for (k, what) in ["output", "x's gradient", "w's gradient", "b's gradient"]
+                    .iter()
+                    .enumerate()
+                {
+                    close(&ours[k], &theirs[k], &format!("{what} (relu {relu})"));
+                }
+                // The ReLU layer does zero some outputs and gradients here.
+                if relu {
+                    assert!(ours[0].contains(&0.0));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn without_autodiff_it_gives_the_same_values() {
+        let device = cpu_device().inner();
+        let mut rng = StdRng::seed_from_u64(9);
+        let x = matrix(normal_vec(12, &mut rng), 4, 3, &device);
+        let w = matrix(normal_vec(6, &mut rng), 3, 2, &device);
+        let b = Tensor::<1>::from_floats(normal_vec(2, &mut rng).as_slice(), &device);
+        for relu in [false, true] {
+            close(
+                &values(dense(x.clone(), w.clone(), b.clone(), relu)),
+                &values(burns(relu)(x.clone(), w.clone(), b.clone())),
+                "output",
+            );
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "do not fit")]
+    fn shapes_that_do_not_fit_are_refused() {
+        let device = cpu_device();
+        let x = Tensor::<2>::zeros([2, 3], &device);
+        let w = Tensor::<2>::zeros([4, 2], &device);
+        let _ = dense(x, w, Tensor::zeros([2], &device), false);
+    }
+
+    /// Every parameter gradient of `net` for the loss `Σ net(x) ⊙ r`, through `forward`.
+    fn param_grads(net: &Mlp, out: Tensor<2>, r: Tensor<2>) -> Vec<Vec<f32>> {
+        use burn::module::{Module, ModuleVisitor, Param};
+        struct Grab<'a>(&'a burn::tensor::Gradients, Vec<Vec<f32>>);
+        impl ModuleVisitor for Grab<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                self.1
+                    .push(values(p.val().grad(self.0).expect("a gradient")));
+            }
+        }
+        let grads = (out * r).sum().backward();
+        let mut g = Grab(&grads, Vec::new());
+        net.visit(&mut g);
+        g.1
+    }
+
+    #[test]
+    fn a_network_through_it_is_burns() {
+        let device = cpu_device();
+        for act in [Activation::Relu, Activation::Tanh] {
+            let mut rng = StdRng::seed_from_u64(3);
+            let net = Mlp::new(5, &[16, 16], 3, act, &mut rng, &device);
+            let x = matrix(normal_vec(20 * 5, &mut rng), 20, 5, &device);
+            let r = matrix(normal_vec(20 * 3, &mut rng), 20, 3, &device);
+            let ours = net.forward(x.clone());
+            let theirs = net.forward_burn(x);
+            close(
+                &values(ours.clone().inner()),
+                &values(theirs.clone().inner()),
+                "output",
+            );
+            let (g1, g2) = (
+                param_grads(&net, ours, r.clone()),
+                param_grads(&net, theirs, r),
+            );
+            assert_eq!(g1.len(), 6);
+            for (a, b) in g1.iter().zip(&g2) {
+                close(a, b, &format!("a parameter's gradient ({act:?})"));
+            }
+        }
+    }
+}
