@@ -1,21 +1,27 @@
-//! A dense layer `act(x·W + b)` as one burn operation with a backward pass of its own, for the
-//! ndarray backend (a backend extension, see burn's `#[backend_extension]`).
+//! A dense layer `act(x·W + b)` (act: none, ReLU or our tanh) as one burn operation with a
+//! backward pass of its own, for the ndarray backend (a backend extension, see burn's
+//! `#[backend_extension]`).
 //!
 //! burn builds a layer from a matrix product, a broadcast addition and a ReLU, each its own
 //! allocation and autodiff node; the product first copies any transposed operand (every
 //! product of a backward pass has one) into a fresh array, element by element. A profile of the
 //! SAC update put 9% of its time in those copies, 9% in ReLU's backward pass (a mask, then a
-//! fill) and 7% in additions. Here the bias is written into the output, the product added onto
-//! it, and ReLU applied in the same buffer; the backward pass masks the gradient once and hands
-//! the transposed operands to the matrix product as they are (ndarray passes their layout on
-//! to BLAS).
+//! fill) and 7% in additions; our tanh ([`fast_tanh`]) is seven operations. Here the bias is
+//! written into the output, the product added onto it, and the activation applied in the same
+//! buffer; the backward pass scales the gradient by the activation's derivative in one pass and
+//! hands the transposed operands to the matrix product as they are (ndarray passes their layout
+//! on to BLAS).
 //!
-//! The results are burn's to float rounding: the same products and sums, some in another order
-//! (a test compares values and gradients).
+//! The results are burn's to float rounding: the same products and sums, some in another order,
+//! and tanh's derivative as `1 − tanh²` rather than through its formula's seven steps (a test
+//! compares values and gradients).
 
 // burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
 #![allow(deprecated)]
 
+use super::nets::Activation;
+#[cfg(doc)]
+use super::nets::fast_tanh;
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -30,22 +36,22 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayViewD, Axis, Ix1, Ix2
 /// The layer as a burn operation.
 #[backend_extension(NdArray, Autodiff)]
 pub trait DenseOps: Backend {
-    /// `x·w + b`, then ReLU when `relu`: `[n, i]`, `[i, o]`, `[o]` -> `[n, o]`.
+    /// `act(x·w + b)`: `[n, i]`, `[i, o]`, `[o]` -> `[n, o]`.
     fn dense(
         x: FloatTensor<Self>,
         w: FloatTensor<Self>,
         b: FloatTensor<Self>,
-        relu: bool,
+        act: Option<Activation>,
     ) -> FloatTensor<Self>;
 }
 
-/// `x·w + b` (then ReLU when `relu`) for tensors of `[n, i]`, `[i, o]` and `[o]`.
-pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, relu: bool) -> Tensor<2> {
+/// `act(x·w + b)` for tensors of `[n, i]`, `[i, o]` and `[o]`; no activation for `None`.
+pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, act: Option<Activation>) -> Tensor<2> {
     Tensor::from_dispatch(<Dispatch as DenseOps>::dense(
         x.into_dispatch(),
         w.into_dispatch(),
         b.into_dispatch(),
-        relu,
+        act,
     ))
 }
 
@@ -78,8 +84,20 @@ fn relu(v: f32) -> f32 {
     if v < 0.0 { 0.0 } else { v }
 }
 
+/// [`fast_tanh`] of one number, its operations in its order.
+#[inline(always)]
+fn tanh(v: f32) -> f32 {
+    let e = (v.clamp(-15.0, 15.0) * 2.0).exp();
+    (1.0 / (e + 1.0)) * -2.0 + 1.0
+}
+
 impl DenseOps for NdArray {
-    fn dense(x: NdArrayTensor, w: NdArrayTensor, b: NdArrayTensor, act: bool) -> NdArrayTensor {
+    fn dense(
+        x: NdArrayTensor,
+        w: NdArrayTensor,
+        b: NdArrayTensor,
+        act: Option<Activation>,
+    ) -> NdArrayTensor {
         let (x, w, b) = (matrix(&x), matrix(&w), vector(&b));
         let (n, o) = (x.nrows(), w.ncols());
         assert_eq!(
@@ -90,25 +108,27 @@ impl DenseOps for NdArray {
         assert_eq!(b.len(), o, "a dense layer's weight and bias do not fit");
         let mut out = b.broadcast((n, o)).expect("bias rows").to_owned();
         ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
-        if act {
-            out.mapv_inplace(relu);
+        match act {
+            Some(Activation::Relu) => out.mapv_inplace(relu),
+            Some(Activation::Tanh) => out.mapv_inplace(tanh),
+            None => {}
         }
         tensor2(out)
     }
 }
 
 /// The backward pass: from the output's gradient `g`, `x`'s (`g·wᵀ`), `w`'s (`xᵀ·g`) and
-/// `b`'s (the column sums of `g`), with `g` masked where ReLU's output was not positive.
+/// `b`'s (the column sums of `g`), with `g` first multiplied by the activation's derivative.
 #[derive(Debug)]
 struct DenseBackward;
 
-/// What the backward pass keeps: `x` and `w` when the other needs a gradient, and the output
-/// of a ReLU layer.
+/// What the backward pass keeps: `x` and `w` when the other needs a gradient, and the
+/// activation with the layer's output.
 #[derive(Clone, Debug)]
 struct DenseState {
     x: Option<NdArrayTensor>,
     w: Option<NdArrayTensor>,
-    out: Option<NdArrayTensor>,
+    act: Option<(Activation, NdArrayTensor)>,
 }
 
 impl Backward<NdArray, 3> for DenseBackward {
@@ -117,11 +137,15 @@ impl Backward<NdArray, 3> for DenseBackward {
     fn backward(self, ops: Ops<DenseState, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
         let g = grads.consume::<NdArray>(&ops.node);
         let g = matrix(&g);
-        let g = match &ops.state.out {
+        let g = match &ops.state.act {
             // burn's ReLU backward: zero where the output is ≤ 0.
-            Some(out) => Zip::from(&g)
+            Some((Activation::Relu, out)) => Zip::from(&g)
                 .and(&matrix(out))
                 .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g }),
+            // tanh' = 1 − tanh² (0 beyond the clamp at ±15, where tanh is ±1 in f32).
+            Some((Activation::Tanh, out)) => Zip::from(&g)
+                .and(&matrix(out))
+                .map_collect(|&g, &y| g * (1.0 - y * y)),
             None => g.to_owned(),
         };
         let [px, pw, pb] = ops.parents;
@@ -158,7 +182,7 @@ impl<C: CheckpointStrategy> DenseOps for Autodiff<NdArray, C> {
         x: FloatTensor<Self>,
         w: FloatTensor<Self>,
         b: FloatTensor<Self>,
-        act: bool,
+        act: Option<Activation>,
     ) -> FloatTensor<Self> {
         let (x_tracked, w_tracked) = (x.is_tracked(), w.is_tracked());
         let prep = DenseBackward
@@ -172,7 +196,7 @@ impl<C: CheckpointStrategy> DenseOps for Autodiff<NdArray, C> {
                 let state = DenseState {
                     x: w_tracked.then_some(x),
                     w: x_tracked.then_some(w),
-                    out: act.then(|| out.clone()),
+                    act: act.map(|a| (a, out.clone())),
                 };
                 prep.finish(state, out)
             }
@@ -188,7 +212,7 @@ mod tests {
     use rand::rngs::StdRng;
 
     use super::dense;
-    use crate::agents::nets::{Activation, Mlp, cpu_device, matrix, normal_vec, values};
+    use crate::agents::nets::{Activation, Mlp, cpu_device, fast_tanh, matrix, normal_vec, values};
 
     fn close(a: &[f32], b: &[f32], what: &str) {
         assert_eq!(a.len(), b.len(), "{what}: lengths");
@@ -230,31 +254,34 @@ mod tests {
         ]
     }
 
-    fn burns(relu: bool) -> impl Fn(Tensor<2>, Tensor<2>, Tensor<1>) -> Tensor<2> {
+    /// The layer from burn's operations (and our tanh's).
+    fn burns(act: Option<Activation>) -> impl Fn(Tensor<2>, Tensor<2>, Tensor<1>) -> Tensor<2> {
         move |x, w, b| {
             let y = x.matmul(w) + b.unsqueeze();
-            if relu {
-                burn::tensor::activation::relu(y)
-            } else {
-                y
+            match act {
+                Some(Activation::Relu) => burn::tensor::activation::relu(y),
+                Some(Activation::Tanh) => fast_tanh(y),
+                None => y,
             }
         }
     }
 
+    const ACTS: [Option<Activation>; 3] = [None, Some(Activation::Relu), Some(Activation::Tanh)];
+
     #[test]
     fn values_and_gradients_are_burns() {
-        for relu in [false, true] {
+        for act in ACTS {
             for transposed in [false, true] {
-                let ours = run(|x, w, b| dense(x, w, b, relu), transposed);
-                let theirs = run(burns(relu), transposed);
+                let ours = run(|x, w, b| dense(x, w, b, act), transposed);
+                let theirs = run(burns(act), transposed);
                 for (k, what) in ["output", "x's gradient", "w's gradient", "b's gradient"]
                     .iter()
                     .enumerate()
                 {
-                    close(&ours[k], &theirs[k], &format!("{what} (relu {relu})"));
+                    close(&ours[k], &theirs[k], &format!("{what} ({act:?})"));
                 }
-                // The ReLU layer does zero some outputs and gradients here.
-                if relu {
+                // The ReLU layer does zero some outputs here.
+                if act == Some(Activation::Relu) {
                     assert!(ours[0].contains(&0.0));
                 }
             }
@@ -268,13 +295,37 @@ mod tests {
         let x = matrix(normal_vec(12, &mut rng), 4, 3, &device);
         let w = matrix(normal_vec(6, &mut rng), 3, 2, &device);
         let b = Tensor::<1>::from_floats(normal_vec(2, &mut rng).as_slice(), &device);
-        for relu in [false, true] {
+        for act in ACTS {
             close(
-                &values(dense(x.clone(), w.clone(), b.clone(), relu)),
-                &values(burns(relu)(x.clone(), w.clone(), b.clone())),
+                &values(dense(x.clone(), w.clone(), b.clone(), act)),
+                &values(burns(act)(x.clone(), w.clone(), b.clone())),
                 "output",
             );
         }
+    }
+
+    #[test]
+    fn tanh_beyond_its_clamp_has_no_gradient_as_in_burn() {
+        let device = cpu_device();
+        // Pre-activations 20, −20 (beyond the clamp at ±15) and 0.2.
+        let grads_of = |layer: &dyn Fn(Tensor<2>, Tensor<2>, Tensor<1>) -> Tensor<2>| {
+            let x = Tensor::<2>::from_floats([[1.0], [-1.0], [0.01]], &device).require_grad();
+            let w = Tensor::<2>::from_floats([[20.0]], &device).require_grad();
+            let b = Tensor::<1>::from_floats([0.0], &device).require_grad();
+            let out = layer(x.clone(), w, b);
+            let grads = out.clone().sum().backward();
+            (
+                values(out.inner()),
+                values(x.grad(&grads).expect("x's gradient")),
+            )
+        };
+        let ours = grads_of(&|x, w, b| dense(x, w, b, Some(Activation::Tanh)));
+        let theirs = grads_of(&burns(Some(Activation::Tanh)));
+        assert_eq!((ours.0[0], ours.0[1]), (1.0, -1.0));
+        assert_eq!((ours.1[0], ours.1[1]), (0.0, 0.0));
+        assert!(ours.1[2] > 19.0);
+        close(&ours.0, &theirs.0, "output");
+        close(&ours.1, &theirs.1, "x's gradient");
     }
 
     #[test]
@@ -283,7 +334,7 @@ mod tests {
         let device = cpu_device();
         let x = Tensor::<2>::zeros([2, 3], &device);
         let w = Tensor::<2>::zeros([4, 2], &device);
-        let _ = dense(x, w, Tensor::zeros([2], &device), false);
+        let _ = dense(x, w, Tensor::zeros([2], &device), None);
     }
 
     /// Every parameter gradient of `net` for the loss `Σ net(x) ⊙ r`, through `forward`.

@@ -49,11 +49,7 @@ impl Mlp {
         let last = self.layers.len() - 1;
         let mut x = x;
         for (i, layer) in self.layers.iter().enumerate() {
-            let relu = i < last && self.activation == Activation::Relu;
-            x = dense_layer(layer, x, relu);
-            if i < last && self.activation == Activation::Tanh {
-                x = fast_tanh(x);
-            }
+            x = dense_layer(layer, x, (i < last).then_some(self.activation));
         }
         x
     }
@@ -77,18 +73,18 @@ impl Mlp {
     }
 }
 
-/// `layer(x)`, then ReLU when `relu`: one fused operation on the ndarray backend
-/// ([`super::dense`]), burn's layer and ReLU on flex.
-fn dense_layer(layer: &Linear, x: Tensor<2>, relu: bool) -> Tensor<2> {
+/// `act(layer(x))`: one fused operation on the ndarray backend ([`super::dense`]), burn's
+/// layer and our activations on flex.
+fn dense_layer(layer: &Linear, x: Tensor<2>, act: Option<Activation>) -> Tensor<2> {
     #[cfg(not(feature = "flex"))]
     if let Some(b) = &layer.bias {
-        return super::dense::dense(x, layer.weight.val(), b.val(), relu);
+        return super::dense::dense(x, layer.weight.val(), b.val(), act);
     }
     let y = layer.forward(x);
-    if relu {
-        burn::tensor::activation::relu(y)
-    } else {
-        y
+    match act {
+        Some(Activation::Tanh) => fast_tanh(y),
+        Some(Activation::Relu) => burn::tensor::activation::relu(y),
+        None => y,
     }
 }
 
