@@ -171,9 +171,9 @@ impl Agent {
         self.memory = memory;
     }
 
-    /// Lets each update use a second thread (off by default): SAC's batch in two halves side by
-    /// side (the representation step stays on one thread). The same update to float rounding,
-    /// not bit for bit.
+    /// Lets each update use a second thread (off by default): SAC's two critics side by side and
+    /// its actor's step in two halves of the batch (the representation step stays on one
+    /// thread). The same update to float rounding, not bit for bit.
     ///
     /// Worth it when one agent learns alone on a machine with a spare core (`rili simulate`,
     /// `rili bench update`); the study server leaves it off, as its two robots already learn on

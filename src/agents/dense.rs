@@ -135,19 +135,23 @@ impl Backward<NdArray, 3> for DenseBackward {
     type State = DenseState;
 
     fn backward(self, ops: Ops<DenseState, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
-        let g = grads.consume::<NdArray>(&ops.node);
-        let g = matrix(&g);
-        let g = match &ops.state.act {
-            // burn's ReLU backward: zero where the output is ≤ 0.
-            Some((Activation::Relu, out)) => Zip::from(&g)
-                .and(&matrix(out))
-                .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g }),
-            // tanh' = 1 − tanh² (0 beyond the clamp at ±15, where tanh is ±1 in f32).
-            Some((Activation::Tanh, out)) => Zip::from(&g)
-                .and(&matrix(out))
-                .map_collect(|&g, &y| g * (1.0 - y * y)),
-            None => g.to_owned(),
-        };
+        let grad = grads.consume::<NdArray>(&ops.node);
+        let scaled = ops.state.act.as_ref().map(|(act, out)| {
+            let (g, y) = (matrix(&grad), matrix(out));
+            match act {
+                // burn's ReLU backward: zero where the output is ≤ 0.
+                Activation::Relu => {
+                    Zip::from(&g)
+                        .and(&y)
+                        .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g })
+                }
+                // tanh' = 1 − tanh² (0 beyond the clamp at ±15, where tanh is ±1 in f32).
+                Activation::Tanh => Zip::from(&g)
+                    .and(&y)
+                    .map_collect(|&g, &y| g * (1.0 - y * y)),
+            }
+        });
+        let g = scaled.as_ref().map_or_else(|| matrix(&grad), |s| s.view());
         let [px, pw, pb] = ops.parents;
         if let Some(node) = px {
             let w = ops

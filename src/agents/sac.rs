@@ -226,8 +226,9 @@ impl Sac {
         }
     }
 
-    /// Lets each update use a second thread (off by default): the batch in two halves side by
-    /// side ([`Sac::update`]) and the two target critics side by side. See
+    /// Lets each update use a second thread (off by default): the two critics' steps side by
+    /// side, the actor's in two halves of the batch ([`Sac::update`]), and the two target
+    /// critics side by side. See
     /// [`Agent::set_two_threads`](super::Agent::set_two_threads).
     pub fn set_two_threads(&mut self, on: bool) {
         self.two_threads = on;
@@ -245,9 +246,9 @@ impl Sac {
 
     /// One critic step, one actor step and one target update on `batch`.
     ///
-    /// With [`Sac::set_two_threads`] on, the batch is split in two halves whose losses and
-    /// gradients are computed on two threads and summed ([`Sac::update_split`]): the same update
-    /// to float rounding, not bit for bit.
+    /// With [`Sac::set_two_threads`] on, the update runs on two threads
+    /// ([`Sac::update_split`]): the same update to float rounding, not bit for bit (the actor's
+    /// gradient is summed from two halves).
     pub fn update(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
         if self.two_threads && batch.rewards.len() >= 2 {
             return self.update_split(batch, rng);
@@ -294,10 +295,13 @@ impl Sac {
         actor
     }
 
-    /// [`Sac::update`] on two threads: each takes half of the rows through the actor, the
-    /// critics' loss and the actor's loss (each half's sum divided by the whole batch's size),
-    /// and the halves' gradients are added before each Adam step. The noise is drawn as the
-    /// one-thread update draws it, and the TD targets come from both halves' actor heads.
+    /// [`Sac::update`] on two threads. The critics' step gives each thread one critic, on the
+    /// whole batch, as the one-thread update computes it (a 500-row product ran at 154 GFLOP/s
+    /// where a 250-row one ran at 119). The actor's heads and the actor's loss give each thread
+    /// half of the rows (each half's sum divided by the whole batch's size: the actor's loss
+    /// goes through both critics), and the halves' gradients are added before the Adam step.
+    /// The noise is drawn as the one-thread update draws it, and the TD targets come from both
+    /// halves' actor heads.
     fn update_split(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
         let n = batch.rewards.len();
         let (od, ad) = (self.obs_dim, self.action_dim);
@@ -318,7 +322,6 @@ impl Sac {
         // two graphs that share a leaf are merged by burn, and two threads merging them
         // deadlocked.
         let actors = [own_leaves(&self.actor), own_leaves(&self.actor)];
-        let critics = [own_leaves(&self.critics), own_leaves(&self.critics)];
 
         // The actor's heads, with a graph, half by half.
         let [(m0, l0), (m1, l1)] = on_two_threads(|i| actors[i].heads(obs[i].clone()));
@@ -332,25 +335,25 @@ impl Sac {
         );
         let s = &self.settings;
 
-        // The critics' step: Σ_j mean((Q_j − y)²), each half's share.
-        let scale = 1.0 / n as f32;
-        let [(c0, g0), (c1, g1)] = on_two_threads(|i| {
-            let (from, len) = parts[i];
-            let actions = matrix(rows(&batch.actions, ad, parts[i]), len, ad, &device);
-            let y = Tensor::from_inner(y.clone().narrow(0, from, len));
-            let (q1, q2) = critics[i].forward(obs[i].clone(), actions);
-            let loss = ((q1 - y.clone()).powi_scalar(2).sum() + (q2 - y).powi_scalar(2).sum())
-                .mul_scalar(scale);
-            let value = loss.clone().into_scalar::<f32>();
-            (
-                value,
-                GradientsParams::from_grads(loss.backward(), &critics[i]),
-            )
+        // The critics' step: each critic's loss on the whole batch with its backward pass on a
+        // thread of its own (they share no parameter), as the one-thread update computes them.
+        let critics = [&self.critics.q1, &self.critics.q2];
+        let [(c0, g0), (c1, g1)] = on_two_threads(|j| {
+            let x = Tensor::cat(
+                vec![
+                    matrix(batch.obs.clone(), n, od, &device),
+                    matrix(batch.actions.clone(), n, ad, &device),
+                ],
+                1,
+            );
+            critic_term(critics[j], x, Tensor::from_inner(y.clone()))
         });
-        let grads = add_grads(&self.critics, g0, g1);
+        let grads = add_grads(&self.critics.q2, g0, g1);
         self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
 
-        // The actor's step through the updated critics, whose weights stay out of it.
+        // The actor's step through the updated critics, whose weights stay out of it: each half
+        // of the rows on a thread, each half's sum divided by the whole batch's size.
+        let scale = 1.0 / n as f32;
         let fixed = [
             own_leaves(&self.critics).no_grad(),
             own_leaves(&self.critics).no_grad(),
@@ -434,15 +437,17 @@ impl Sac {
     /// The critics' loss `Σ_j mean((Q_j(x) − y)²)` and its gradients (each critic's term with
     /// a backward pass of its own: they share no parameter).
     fn critic_grads(&self, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
-        let term = |q: &Mlp, x: Tensor<2>, y: Tensor<2>| {
-            let loss = (q.forward(x) - y).powi_scalar(2).mean();
-            let value = loss.clone().into_scalar::<f32>();
-            (value, GradientsParams::from_grads(loss.backward(), q))
-        };
         let (q1, q2) = (&self.critics.q1, &self.critics.q2);
-        let ((l1, g1), (l2, g2)) = (term(q1, x.clone(), y.clone()), term(q2, x, y));
+        let ((l1, g1), (l2, g2)) = (critic_term(q1, x.clone(), y.clone()), critic_term(q2, x, y));
         (l1 + l2, add_grads(q2, g1, g2))
     }
+}
+
+/// One critic's term of the critics' loss, `mean((Q(x) − y)²)`, and its gradients.
+fn critic_term(q: &Mlp, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
+    let loss = (q.forward(x) - y).powi_scalar(2).mean();
+    let value = loss.clone().into_scalar::<f32>();
+    (value, GradientsParams::from_grads(loss.backward(), q))
 }
 
 /// Adds one set of a module's gradients to another, parameter by parameter.
