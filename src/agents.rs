@@ -4,6 +4,7 @@
 //! conditioned on and in the representation trained beside it ([`rili`], [`lili`]). The
 //! numbers are those of `spec/agents.md`; every one is a field of [`AgentConfig`].
 
+pub mod adam;
 pub mod agent;
 pub mod checkpoint;
 #[cfg(not(feature = "flex"))]

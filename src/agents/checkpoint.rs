@@ -15,9 +15,9 @@ use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
+use super::adam::adam;
 use super::agent::{Agent, Representation};
 use super::memory::{Interaction, Memory};
-use super::sac::adam;
 use super::{AgentConfig, Method};
 use crate::envs::EnvSpec;
 

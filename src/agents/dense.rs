@@ -140,11 +140,9 @@ impl Backward<NdArray, 3> for DenseBackward {
             let (g, y) = (matrix(&grad), matrix(out));
             match act {
                 // burn's ReLU backward: zero where the output is ≤ 0.
-                Activation::Relu => {
-                    Zip::from(&g)
-                        .and(&y)
-                        .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g })
-                }
+                Activation::Relu => Zip::from(&g)
+                    .and(&y)
+                    .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g }),
                 // tanh' = 1 − tanh² (0 beyond the clamp at ±15, where tanh is ±1 in f32).
                 Activation::Tanh => Zip::from(&g)
                     .and(&y)

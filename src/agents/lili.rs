@@ -8,8 +8,8 @@ use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::rngs::StdRng;
 
+use super::adam::adam;
 use super::nets::{Activation, Mlp, matrix};
-use super::sac::adam;
 
 /// Interactions per training window: the previous one and the one it predicts.
 pub const WINDOW: usize = 2;

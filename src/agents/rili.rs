@@ -9,8 +9,8 @@ use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::rngs::StdRng;
 
+use super::adam::adam;
 use super::nets::{Activation, Mlp, matrix, normal};
-use super::sac::adam;
 
 /// Interactions per training window: four to encode, the fifth to forecast.
 pub const WINDOW: usize = 5;

@@ -5,10 +5,11 @@
 //! by the spec, and ReLU is several times faster in burn 0.22).
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::rngs::StdRng;
 
+use super::adam::adam;
 use super::nets::{
     Activation, Mlp, PlainMlp, fast_tanh, fast_tanh_f32, matrix, normal, normal_vec,
 };
@@ -181,11 +182,6 @@ pub struct Sac {
     device: Device,
     inner: Device,
     two_threads: bool,
-}
-
-/// Adam as PyTorch sets it (ε = 1e-8; burn's default is 1e-5).
-pub fn adam() -> ModuleOptimizer {
-    AdamConfig::new().with_epsilon(1e-8).init()
 }
 
 impl Sac {
