@@ -106,7 +106,14 @@ impl DenseOps for NdArray {
             "a dense layer's input and weight do not fit"
         );
         assert_eq!(b.len(), o, "a dense layer's weight and bias do not fit");
-        let mut out = b.broadcast((n, o)).expect("bias rows").to_owned();
+        // The bias in every row, a row at a time (a copy of the broadcast view goes element by
+        // element).
+        let bias = b.to_vec();
+        let mut rows = Vec::with_capacity(n * o);
+        for _ in 0..n {
+            rows.extend_from_slice(&bias);
+        }
+        let mut out = Array2::from_shape_vec((n, o), rows).expect("n rows of the bias");
         ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
         match act {
             Some(Activation::Relu) => out.mapv_inplace(relu),
