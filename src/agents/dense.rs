@@ -12,9 +12,13 @@
 //! hands the transposed operands to the matrix product as they are (ndarray passes their layout
 //! on to BLAS).
 //!
-//! The results are burn's to float rounding: the same products and sums, some in another order,
-//! and tanh's derivative as `1 − tanh²` rather than through its formula's seven steps (a test
-//! compares values and gradients).
+//! The arithmetic is burn's, operation by operation: the same products and sums, and tanh's
+//! gradient as the backward passes of its formula's seven operations compute it (from the `exp`
+//! the forward pass kept). So a network's values and gradients are burn's bit for bit (a test),
+//! and `rili simulate` with one thread wrote the same interactions with the fused layers as
+//! without them. (A first version took tanh's derivative as `1 − tanh²`: the same function, but
+//! it rounds to exactly 0 for saturated units, where the formula's chain gives about 1e-8,
+//! which Adam scales up to steps of about the learning rate; see the README's learning runs.)
 
 // burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
 #![allow(deprecated)]
@@ -87,8 +91,78 @@ fn relu(v: f32) -> f32 {
 /// [`fast_tanh`] of one number, its operations in its order.
 #[inline(always)]
 fn tanh(v: f32) -> f32 {
-    let e = (v.clamp(-15.0, 15.0) * 2.0).exp();
-    (1.0 / (e + 1.0)) * -2.0 + 1.0
+    tanh_of_exp(tanh_exp(v))
+}
+
+/// The `exp(2·clamp(z, −15, 15))` of [`fast_tanh`], negated where `z` lies beyond the clamp
+/// (where the clamp passes no gradient); `exp` is positive, so its sign is free to say so.
+#[inline(always)]
+fn tanh_exp(z: f32) -> f32 {
+    let e = (z.clamp(-15.0, 15.0) * 2.0).exp();
+    if (-15.0..=15.0).contains(&z) { e } else { -e }
+}
+
+/// [`fast_tanh`] from its [`tanh_exp`]: `1 − 2·(1 / (e + 1))`, as `(1 / (e + 1))·(−2) + 1`.
+#[inline(always)]
+fn tanh_of_exp(e: f32) -> f32 {
+    (1.0 / (e.abs() + 1.0)) * -2.0 + 1.0
+}
+
+/// The gradient through [`fast_tanh`] from its [`tanh_exp`], as burn's backward passes of its
+/// seven operations compute it, in their order: `·(−2)`, then the reciprocal's
+/// `·(−1/(e + 1)²)`, `exp`'s `·e` and `·2`, and zero beyond the clamp.
+#[inline(always)]
+fn tanh_grad(g: f32, e: f32) -> f32 {
+    if e < 0.0 {
+        return 0.0;
+    }
+    let t = e + 1.0;
+    (((g * -2.0) * -(1.0 / (t * t))) * e) * 2.0
+}
+
+/// `act(x·w + b)`, and with `keep`, what the backward pass needs of the activation: the
+/// output for ReLU, [`tanh_exp`] of the pre-activation for tanh.
+fn forward(
+    x: &NdArrayTensor,
+    w: &NdArrayTensor,
+    b: &NdArrayTensor,
+    act: Option<Activation>,
+    keep: bool,
+) -> (Array2<f32>, Option<Array2<f32>>) {
+    let (x, w, b) = (matrix(x), matrix(w), vector(b));
+    let (n, o) = (x.nrows(), w.ncols());
+    assert_eq!(
+        x.ncols(),
+        w.nrows(),
+        "a dense layer's input and weight do not fit"
+    );
+    assert_eq!(b.len(), o, "a dense layer's weight and bias do not fit");
+    // The bias in every row, a row at a time (a copy of the broadcast view goes element by
+    // element).
+    let bias = b.to_vec();
+    let mut rows = Vec::with_capacity(n * o);
+    for _ in 0..n {
+        rows.extend_from_slice(&bias);
+    }
+    let mut out = Array2::from_shape_vec((n, o), rows).expect("n rows of the bias");
+    ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
+    let kept = match act {
+        Some(Activation::Relu) => {
+            out.mapv_inplace(relu);
+            keep.then(|| out.clone())
+        }
+        Some(Activation::Tanh) if keep => {
+            let e = out.mapv(tanh_exp);
+            out.zip_mut_with(&e, |y, &e| *y = tanh_of_exp(e));
+            Some(e)
+        }
+        Some(Activation::Tanh) => {
+            out.mapv_inplace(tanh);
+            None
+        }
+        None => None,
+    };
+    (out, kept)
 }
 
 impl DenseOps for NdArray {
@@ -98,29 +172,7 @@ impl DenseOps for NdArray {
         b: NdArrayTensor,
         act: Option<Activation>,
     ) -> NdArrayTensor {
-        let (x, w, b) = (matrix(&x), matrix(&w), vector(&b));
-        let (n, o) = (x.nrows(), w.ncols());
-        assert_eq!(
-            x.ncols(),
-            w.nrows(),
-            "a dense layer's input and weight do not fit"
-        );
-        assert_eq!(b.len(), o, "a dense layer's weight and bias do not fit");
-        // The bias in every row, a row at a time (a copy of the broadcast view goes element by
-        // element).
-        let bias = b.to_vec();
-        let mut rows = Vec::with_capacity(n * o);
-        for _ in 0..n {
-            rows.extend_from_slice(&bias);
-        }
-        let mut out = Array2::from_shape_vec((n, o), rows).expect("n rows of the bias");
-        ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
-        match act {
-            Some(Activation::Relu) => out.mapv_inplace(relu),
-            Some(Activation::Tanh) => out.mapv_inplace(tanh),
-            None => {}
-        }
-        tensor2(out)
+        tensor2(forward(&x, &w, &b, act, false).0)
     }
 }
 
@@ -130,7 +182,7 @@ impl DenseOps for NdArray {
 struct DenseBackward;
 
 /// What the backward pass keeps: `x` and `w` when the other needs a gradient, and the
-/// activation with the layer's output.
+/// activation with what [`forward`] kept of it.
 #[derive(Clone, Debug)]
 struct DenseState {
     x: Option<NdArrayTensor>,
@@ -150,10 +202,7 @@ impl Backward<NdArray, 3> for DenseBackward {
                 Activation::Relu => Zip::from(&g)
                     .and(&y)
                     .map_collect(|&g, &y| if y <= 0.0 { 0.0 } else { g }),
-                // tanh' = 1 − tanh² (0 beyond the clamp at ±15, where tanh is ±1 in f32).
-                Activation::Tanh => Zip::from(&g)
-                    .and(&y)
-                    .map_collect(|&g, &y| g * (1.0 - y * y)),
+                Activation::Tanh => Zip::from(&g).and(&y).map_collect(|&g, &e| tanh_grad(g, e)),
             }
         });
         let g = scaled.as_ref().map_or_else(|| matrix(&grad), |s| s.view());
@@ -201,13 +250,13 @@ impl<C: CheckpointStrategy> DenseOps for Autodiff<NdArray, C> {
         let (x, w, b) = (Self::inner(x), Self::inner(w), Self::inner(b));
         match prep {
             OpsKind::Tracked(prep) => {
-                let out = NdArray::dense(x.clone(), w.clone(), b, act);
+                let (out, kept) = forward(&x, &w, &b, act, true);
                 let state = DenseState {
                     x: w_tracked.then_some(x),
                     w: x_tracked.then_some(w),
-                    act: act.map(|a| (a, out.clone())),
+                    act: act.zip(kept.map(tensor2)),
                 };
-                prep.finish(state, out)
+                prep.finish(state, tensor2(out))
             }
             OpsKind::UnTracked(prep) => prep.finish(NdArray::dense(x, w, b, act)),
         }
@@ -287,7 +336,11 @@ mod tests {
                     .iter()
                     .enumerate()
                 {
-                    close(&ours[k], &theirs[k], &format!("{what} ({act:?})"));
+                    close(
+                        &ours[k],
+                        &theirs[k],
+                        &format!("{what} ({act:?}, transposed {transposed})"),
+                    );
                 }
                 // The ReLU layer does zero some outputs here.
                 if act == Some(Activation::Relu) {
@@ -362,6 +415,10 @@ mod tests {
         g.1
     }
 
+    /// A network's output and every parameter's gradient are burn's layers' bit for bit (at
+    /// these sizes, as in the agents' updates: a one-thread `rili simulate` wrote the same file
+    /// with either; on the tiny layer of `values_and_gradients_are_burns` one product differs in
+    /// its last bit, as gemm takes a transposed operand another way than a copied one).
     #[test]
     fn a_network_through_it_is_burns() {
         let device = cpu_device();
@@ -372,18 +429,23 @@ mod tests {
             let r = matrix(normal_vec(20 * 3, &mut rng), 20, 3, &device);
             let ours = net.forward(x.clone());
             let theirs = net.forward_burn(x);
-            close(
-                &values(ours.clone().inner()),
-                &values(theirs.clone().inner()),
-                "output",
+            let bits = |v: Vec<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(values(ours.clone().inner())),
+                bits(values(theirs.clone().inner())),
+                "output ({act:?})"
             );
             let (g1, g2) = (
                 param_grads(&net, ours, r.clone()),
                 param_grads(&net, theirs, r),
             );
             assert_eq!(g1.len(), 6);
-            for (a, b) in g1.iter().zip(&g2) {
-                close(a, b, &format!("a parameter's gradient ({act:?})"));
+            for (i, (a, b)) in g1.iter().zip(&g2).enumerate() {
+                assert_eq!(
+                    bits(a.clone()),
+                    bits(b.clone()),
+                    "parameter {i}'s gradient ({act:?})"
+                );
             }
         }
     }
