@@ -176,6 +176,13 @@ impl DenseOps for NdArray {
     }
 }
 
+/// `a·b` into a new array; transposed views go to the product as they are.
+fn product(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>) -> Array2<f32> {
+    let mut out = Array2::zeros((a.nrows(), b.ncols()));
+    ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut out);
+    out
+}
+
 /// The backward pass: from the output's gradient `g`, `x`'s (`g·wᵀ`), `w`'s (`xᵀ·g`) and
 /// `b`'s (the column sums of `g`), with `g` first multiplied by the activation's derivative.
 #[derive(Debug)]
@@ -213,10 +220,7 @@ impl Backward<NdArray, 3> for DenseBackward {
                 .w
                 .as_ref()
                 .expect("w is kept when x needs a gradient");
-            let w = matrix(w);
-            let mut dx = Array2::zeros((g.nrows(), w.nrows()));
-            ndarray::linalg::general_mat_mul(1.0, &g, &w.t(), 0.0, &mut dx);
-            grads.register::<NdArray>(node.id, tensor2(dx));
+            grads.register::<NdArray>(node.id, tensor2(product(g, matrix(w).t())));
         }
         if let Some(node) = pw {
             let x = ops
@@ -224,10 +228,7 @@ impl Backward<NdArray, 3> for DenseBackward {
                 .x
                 .as_ref()
                 .expect("x is kept when w needs a gradient");
-            let x = matrix(x);
-            let mut dw = Array2::zeros((x.ncols(), g.ncols()));
-            ndarray::linalg::general_mat_mul(1.0, &x.t(), &g, 0.0, &mut dw);
-            grads.register::<NdArray>(node.id, tensor2(dw));
+            grads.register::<NdArray>(node.id, tensor2(product(matrix(x).t(), g)));
         }
         if let Some(node) = pb {
             grads.register::<NdArray>(node.id, tensor1(g.sum_axis(Axis(0))));
