@@ -14,9 +14,11 @@
 //!
 //! The arithmetic is burn's, operation by operation: the same products and sums, and tanh's
 //! gradient as the backward passes of its formula's seven operations compute it (from the `exp`
-//! the forward pass kept). So a network's values and gradients are burn's bit for bit (a test),
-//! and `rili simulate` with one thread wrote the same interactions with the fused layers as
-//! without them. (A first version took tanh's derivative as `1 − tanh²`: the same function, but
+//! the forward pass kept). A small network's values and gradients are burn's bit for bit (a
+//! test). A product whose operand is a transposed view rather than burn's copy of it can round
+//! its last bits otherwise, as gemm reads the two layouts in different ways: on some shapes it
+//! does (a test's tiny layer, and the agents' sizes, where a learning run parts from burn's
+//! layers' run like another rounding). (A first version took tanh's derivative as `1 − tanh²`: the same function, but
 //! it rounds to exactly 0 for saturated units, where the formula's chain gives about 1e-8,
 //! which Adam scales up to steps of about the learning rate; see the README's learning runs.)
 
@@ -416,10 +418,9 @@ mod tests {
         g.1
     }
 
-    /// A network's output and every parameter's gradient are burn's layers' bit for bit (at
-    /// these sizes, as in the agents' updates: a one-thread `rili simulate` wrote the same file
-    /// with either; on the tiny layer of `values_and_gradients_are_burns` one product differs in
-    /// its last bit, as gemm takes a transposed operand another way than a copied one).
+    /// A network's output and every parameter's gradient are burn's layers' bit for bit at these
+    /// sizes (on the tiny layer of `values_and_gradients_are_burns`, one product with a
+    /// transposed operand differs in its last bit; see the module's documentation).
     #[test]
     fn a_network_through_it_is_burns() {
         let device = cpu_device();
