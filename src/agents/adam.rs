@@ -79,18 +79,17 @@ mod fused {
             time: usize,
         ) -> (NdArrayTensor, NdArrayTensor, NdArrayTensor) {
             let g = array(g);
-            // Owned, standard-layout buffers: a copy only where one is shared (the parameter,
-            // which the module being stepped still holds) or laid out otherwise.
-            let owned = |a: ArcArray<f32, ndarray::IxDyn>| {
-                let mut a = if a.is_standard_layout() {
+            // Standard-layout buffers, written in place; `as_slice_mut` copies only one that is
+            // shared (the parameter, which the module being stepped still holds).
+            let standard = |a: ArcArray<f32, ndarray::IxDyn>| {
+                if a.is_standard_layout() {
                     a
                 } else {
                     a.as_standard_layout().into_shared()
-                };
-                a.as_slice_mut().expect("a standard layout");
-                a
+                }
             };
-            let (mut w, mut m, mut v) = (owned(array(w)), owned(array(m)), owned(array(v)));
+            let (mut w, mut m, mut v) =
+                (standard(array(w)), standard(array(m)), standard(array(v)));
             let g = g.as_standard_layout();
             let slices = (
                 w.as_slice_mut(),

@@ -18,9 +18,11 @@
 //! test). A product whose operand is a transposed view rather than burn's copy of it can round
 //! its last bits otherwise, as gemm reads the two layouts in different ways: on some shapes it
 //! does (a test's tiny layer, and the agents' sizes, where a learning run parts from burn's
-//! layers' run like another rounding). (A first version took tanh's derivative as `1 − tanh²`: the same function, but
-//! it rounds to exactly 0 for saturated units, where the formula's chain gives about 1e-8,
-//! which Adam scales up to steps of about the learning rate; see the README's learning runs.)
+//! layers' run like another rounding).
+//!
+//! (A first version took tanh's derivative as `1 − tanh²`: the same function, but it rounds to
+//! exactly 0 for saturated units, where the formula's chain gives about 1e-8, which Adam scales
+//! up to steps of about the learning rate; see the README's learning runs.)
 
 // burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
 #![allow(deprecated)]
@@ -122,8 +124,8 @@ fn tanh_grad(g: f32, e: f32) -> f32 {
     (((g * -2.0) * -(1.0 / (t * t))) * e) * 2.0
 }
 
-/// `act(x·w + b)`, and with `keep`, what the backward pass needs of the activation: the
-/// output for ReLU, [`tanh_exp`] of the pre-activation for tanh.
+/// `act(x·w + b)`, and with `keep`, what the backward pass of tanh needs besides the output:
+/// [`tanh_exp`] of the pre-activation (ReLU's needs only the output).
 fn forward(
     x: &NdArrayTensor,
     w: &NdArrayTensor,
@@ -151,7 +153,7 @@ fn forward(
     let kept = match act {
         Some(Activation::Relu) => {
             out.mapv_inplace(relu);
-            keep.then(|| out.clone())
+            None
         }
         Some(Activation::Tanh) if keep => {
             let e = out.mapv(tanh_exp);
@@ -254,12 +256,18 @@ impl<C: CheckpointStrategy> DenseOps for Autodiff<NdArray, C> {
         match prep {
             OpsKind::Tracked(prep) => {
                 let (out, kept) = forward(&x, &w, &b, act, true);
+                let out = tensor2(out);
+                // ReLU's backward reads the output itself (shared, not copied).
+                let kept = match act {
+                    Some(Activation::Relu) => Some(out.clone()),
+                    _ => kept.map(tensor2),
+                };
                 let state = DenseState {
                     x: w_tracked.then_some(x),
                     w: x_tracked.then_some(w),
-                    act: act.zip(kept.map(tensor2)),
+                    act: act.zip(kept),
                 };
-                prep.finish(state, tensor2(out))
+                prep.finish(state, out)
             }
             OpsKind::UnTracked(prep) => prep.finish(NdArray::dense(x, w, b, act)),
         }
