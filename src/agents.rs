@@ -15,6 +15,7 @@ pub mod nets;
 pub mod planner;
 pub mod rili;
 pub mod sac;
+mod split;
 
 use std::fmt;
 

@@ -27,9 +27,9 @@
 // burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
 #![allow(deprecated)]
 
-use super::nets::Activation;
 #[cfg(doc)]
 use super::nets::fast_tanh;
+use super::nets::{Activation, count_multiply_adds};
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -150,6 +150,7 @@ fn forward(
     }
     let mut out = Array2::from_shape_vec((n, o), rows).expect("n rows of the bias");
     ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
+    count_multiply_adds((n * x.ncols() * o) as u64);
     let kept = match act {
         Some(Activation::Relu) => {
             out.mapv_inplace(relu);
@@ -184,6 +185,7 @@ impl DenseOps for NdArray {
 fn product(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>) -> Array2<f32> {
     let mut out = Array2::zeros((a.nrows(), b.ncols()));
     ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut out);
+    count_multiply_adds((a.nrows() * a.ncols() * b.ncols()) as u64);
     out
 }
 
@@ -281,7 +283,9 @@ mod tests {
     use rand::rngs::StdRng;
 
     use super::dense;
-    use crate::agents::nets::{Activation, Mlp, cpu_device, fast_tanh, matrix, normal_vec, values};
+    use crate::agents::nets::{
+        Activation, Mlp, cpu_device, fast_tanh, matrix, multiply_adds, normal, normal_vec, values,
+    };
 
     fn close(a: &[f32], b: &[f32], what: &str) {
         assert_eq!(a.len(), b.len(), "{what}: lengths");
@@ -399,6 +403,31 @@ mod tests {
         assert!(ours.1[2] > 19.0);
         close(&ours.0, &theirs.0, "output");
         close(&ours.1, &theirs.1, "x's gradient");
+    }
+
+    #[test]
+    fn each_product_is_counted_and_only_the_gradients_the_graph_needs() {
+        // [4, 5] data through 5 → 7 → 3: the forward products, both weight gradients, the second
+        // layer's input gradient, and none for the data's.
+        let device = cpu_device();
+        let mut rng = StdRng::seed_from_u64(2);
+        let net = Mlp::new(5, &[7], 3, Activation::Tanh, &mut rng, &device);
+        let x = normal(4, 5, &mut rng, &device);
+        let before = multiply_adds();
+        let out = net.forward(x.clone());
+        assert_eq!(multiply_adds() - before, 4 * 5 * 7 + 4 * 7 * 3);
+        let _ = out.sum().backward();
+        let backward = 7 * 4 * 3 + 4 * 3 * 7 + 5 * 4 * 7;
+        assert_eq!(multiply_adds() - before, 4 * 5 * 7 + 4 * 7 * 3 + backward);
+        // A product on another thread counts there.
+        let other = std::thread::spawn(move || {
+            let _ = net.valid().forward(x.inner());
+            multiply_adds()
+        });
+        assert_eq!(
+            other.join().expect("the other thread"),
+            4 * 5 * 7 + 4 * 7 * 3
+        );
     }
 
     #[test]

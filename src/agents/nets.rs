@@ -6,6 +6,23 @@ use burn::prelude::*;
 use rand::Rng;
 use rand::rngs::StdRng;
 
+thread_local! {
+    static MULTIPLY_ADDS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// The multiply-adds of the networks' matrix products computed on this thread so far, with
+/// those of the halves its two-thread updates gave their helper thread (`m·k·n` for each
+/// `[m, k]·[k, n]`, forward and backward). The fused layers count them
+/// (`src/agents/dense.rs`); with the flex backend, which has none, it stays 0.
+pub fn multiply_adds() -> u64 {
+    MULTIPLY_ADDS.with(std::cell::Cell::get)
+}
+
+/// Adds `n` to this thread's [`multiply_adds`].
+pub(super) fn count_multiply_adds(n: u64) {
+    MULTIPLY_ADDS.with(|c| c.set(c.get() + n));
+}
+
 /// The non-linearity between hidden layers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Activation {

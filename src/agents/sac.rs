@@ -13,6 +13,7 @@ use super::adam::adam;
 use super::nets::{
     Activation, Mlp, PlainMlp, fast_tanh, fast_tanh_f32, matrix, normal, normal_vec,
 };
+use super::split::{add_grads, on_two_threads, own_leaves};
 
 /// ln(2π) / 2, the constant of the Gaussian log-density.
 const HALF_LN_TAU: f32 = 0.918_938_5;
@@ -419,12 +420,8 @@ impl Sac {
     fn target_values(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let (q1, q2) = (&self.target.q1, &self.target.q2);
         if self.two_threads {
-            std::thread::scope(|scope| {
-                let x2 = x.clone();
-                let second = scope.spawn(move || q2.forward(x2));
-                let first = q1.forward(x);
-                (first, second.join().expect("the second critic's thread"))
-            })
+            let [first, second] = on_two_threads(|j| [q1, q2][j].forward(x.clone()));
+            (first, second)
         } else {
             (q1.forward(x.clone()), q2.forward(x))
         }
@@ -444,57 +441,6 @@ fn critic_term(q: &Mlp, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
     let loss = (q.forward(x) - y).powi_scalar(2).mean();
     let value = loss.clone().into_scalar::<f32>();
     (value, GradientsParams::from_grads(loss.backward(), q))
-}
-
-/// Adds one set of a module's gradients to another, parameter by parameter.
-struct AddGrads {
-    from: GradientsParams,
-    into: GradientsParams,
-}
-
-impl ModuleVisitor for AddGrads {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        match (
-            self.into.remove::<D>(param.id),
-            self.from.remove::<D>(param.id),
-        ) {
-            (Some(a), Some(b)) => self.into.register(param.id, a + b),
-            (Some(g), None) | (None, Some(g)) => self.into.register(param.id, g),
-            (None, None) => {}
-        }
-    }
-}
-
-/// `a + b` for every parameter of `module` (the others of `a` stay as they are; a parameter
-/// in one set only keeps its gradient).
-fn add_grads<M: Module>(module: &M, a: GradientsParams, b: GradientsParams) -> GradientsParams {
-    let mut add = AddGrads { from: b, into: a };
-    module.visit(&mut add);
-    add.into
-}
-
-/// The module with the same weights and parameter ids as new graph leaves (no copy).
-fn own_leaves<M: Module>(module: &M) -> M {
-    struct Leaves;
-    impl ModuleMapper for Leaves {
-        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-            let grad = param.is_require_grad();
-            param.map(|t| {
-                let t = Tensor::from_inner(t.inner());
-                if grad { t.require_grad() } else { t }
-            })
-        }
-    }
-    module.clone().map(&mut Leaves)
-}
-
-/// `f(0)` on this thread and `f(1)` on a second one.
-fn on_two_threads<T: Send>(f: impl Fn(usize) -> T + Sync) -> [T; 2] {
-    std::thread::scope(|scope| {
-        let second = scope.spawn(|| f(1));
-        let first = f(0);
-        [first, second.join().expect("the second half's thread")]
-    })
 }
 
 #[cfg(test)]

@@ -375,8 +375,56 @@ fn an_update_flushes_subnormals_on_its_thread_and_the_threads_it_starts() {
             assert_eq!(tiny(), 0.0, "the update's thread flushes them");
             let helper = std::thread::spawn(tiny).join().expect("a helper thread");
             assert_eq!(helper, 0.0, "a thread it starts does too");
+            let halves = super::split::on_two_threads(|_| tiny());
+            assert_eq!(halves, [0.0, 0.0], "and the two-thread updates' helper");
         }
     })
     .join()
     .expect("the test's thread");
+}
+
+#[cfg(not(feature = "flex"))]
+#[test]
+fn a_sac_update_computes_the_products_it_needs_and_no_more() {
+    // Counted m·k·n for each [m, k]·[k, n]. The actor's step goes back through the critics
+    // without their weight gradients; no layer's input gradient is computed where the input is
+    // data; only the next observations that are no following row's go through the actor again.
+    // The two-thread update computes the same products in halves, its helper's counted here.
+    for two in [false, true] {
+        let (mut a, mut rng) = filled(Method::Sac, 60);
+        a.set_two_threads(two);
+        let windows = a.memory.sample(8, &mut rng);
+        let batch = a.transitions(&windows, &[]);
+        let (od, ad, h) = (a.sac.obs_dim(), a.spec.action_dim, a.config.sac_hidden);
+        let n = batch.rewards.len();
+        let extra = (0..n)
+            .filter(|&i| {
+                i + 1 == n
+                    || batch.next_obs[i * od..(i + 1) * od] != batch.obs[(i + 1) * od..][..od]
+            })
+            .count();
+        assert!(0 < extra && extra < n, "{extra} of {n}");
+        // One row through each network's layers, and through the layers past the first.
+        let actor = od * h + h * h + h * 2 * ad;
+        let actor_inner = h * h + h * 2 * ad;
+        let critic = (od + ad) * h + h * h + h;
+        let critic_inner = h * h + h;
+        let expected = n * actor        // the actor's heads, with a graph
+            + extra * actor             // the other next observations, without
+            + 2 * n * critic            // the target critics
+            + 2 * n * critic            // the critics' forward pass
+            + 2 * n * critic            // their weight gradients
+            + 2 * n * critic_inner      // their inner layers' input gradients
+            + 2 * n * critic            // the actor's loss through the updated critics
+            + 2 * n * critic            // back to the action, every layer's input gradient
+            + n * actor                 // the actor's weight gradients
+            + n * actor_inner; // its inner layers' input gradients
+        let before = super::nets::multiply_adds();
+        a.sac.update(&batch, &mut rng);
+        assert_eq!(
+            super::nets::multiply_adds() - before,
+            expected as u64,
+            "two threads: {two}"
+        );
+    }
 }

@@ -7,6 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::Serialize;
 
+use crate::agents::nets::multiply_adds;
 use crate::agents::{Agent, AgentConfig, Method};
 use crate::envs::{EnvConfig, EnvKind};
 use crate::sim::fill_memory;
@@ -91,6 +92,14 @@ pub struct UpdateReport {
     /// fastest of 100, after 10 warm-up). With a count of an update's multiply-adds, it gives
     /// the least time its matrix products alone can take.
     pub matmul_gflops: f64,
+    /// The matrix products of one timed update, in GFLOP (2 per multiply-add, counted as they
+    /// run: forward and backward, both threads). `null` with the flex backend, whose layers
+    /// are burn's own and not counted.
+    pub products_gflop: Option<f64>,
+    /// The least time an update's products could take at `matmul_gflops` on each of its
+    /// threads, in milliseconds: a floor for `ms_per_update` that leaves out everything else
+    /// (and that the two-thread update, whose halves are smaller products, cannot quite reach).
+    pub products_floor_ms: Option<f64>,
 }
 
 /// Runs the benchmark and prints its JSON report.
@@ -153,6 +162,7 @@ pub fn time_update(
             );
         }
     }
+    let counted = multiply_adds();
     let mut ms: Vec<f64> = (0..iters)
         .map(|_| {
             let t = Instant::now();
@@ -160,7 +170,11 @@ pub fn time_update(
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();
+    let products_gflop = (!cfg!(feature = "flex"))
+        .then(|| 2.0 * (multiply_adds() - counted) as f64 / iters as f64 / 1e9);
     ms.sort_by(f64::total_cmp);
+    let matmul_gflops = matmul_gflops();
+    let threads = threads(two_threads);
     let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
     Ok(UpdateReport {
         method: method.name().to_string(),
@@ -170,7 +184,7 @@ pub fn time_update(
         ms_per_update: at(0.5),
         p10_ms: at(0.1),
         p90_ms: at(0.9),
-        threads: threads(two_threads),
+        threads,
         backend: if cfg!(feature = "flex") {
             "flex"
         } else if cfg!(feature = "blas") {
@@ -181,7 +195,9 @@ pub fn time_update(
             "ndarray"
         },
         release: !cfg!(debug_assertions),
-        matmul_gflops: matmul_gflops(),
+        matmul_gflops,
+        products_gflop,
+        products_floor_ms: products_gflop.map(|g| g / (matmul_gflops * threads as f64) * 1e3),
     })
 }
 

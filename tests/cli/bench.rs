@@ -27,6 +27,20 @@ fn check_report(report: &serde_json::Value, threads: u64, warmup: u64) {
         .as_f64()
         .expect("the matrix product's rate");
     assert!(gflops.is_finite() && gflops > 0.0, "{report}");
+    if cfg!(feature = "flex") {
+        assert!(report["products_gflop"].is_null(), "{report}");
+        assert!(report["products_floor_ms"].is_null(), "{report}");
+    } else {
+        // SAC at the spec's sizes on Circle: about 1.0 GFLOP of products an update (the
+        // count itself is checked exactly in the agents' tests).
+        let work = report["products_gflop"]
+            .as_f64()
+            .expect("the products' GFLOP");
+        assert!((0.9..1.1).contains(&work), "{report}");
+        let floor = report["products_floor_ms"].as_f64().expect("their floor");
+        let expected = work / (gflops * threads as f64) * 1e3;
+        assert!((floor - expected).abs() <= 1e-9 * expected, "{report}");
+    }
     let backend = if cfg!(feature = "flex") {
         "flex"
     } else if cfg!(feature = "blas") {
