@@ -72,6 +72,8 @@ pub(super) fn on_two_threads<T: Send>(f: impl Fn(usize) -> T + Sync) -> [T; 2] {
 
 /// The one thread that runs the second half of every two-thread update, for the life of the
 /// process, with subnormal floats flushed as on the updating thread ([`flush_subnormals`]).
+/// Agents updating with two threads at once in one process share it: their second halves
+/// take turns (the study server's robots update with one thread each).
 ///
 /// Before it, each split step spawned a thread of its own, four a SAC update: 0.8–1.2 ms of
 /// system time per update against 0.4 with this thread (`rili bench update --method sac
