@@ -89,16 +89,15 @@ pub struct UpdateReport {
     pub release: bool,
     /// The rate of the backend's matrix product on one thread, measured in the same run, in
     /// GFLOP/s: `[500, 256] × [256, 256]` without autodiff, the update's largest product (the
-    /// fastest of 100, after 10 warm-up). With a count of an update's multiply-adds, it gives
-    /// the least time its matrix products alone can take.
+    /// fastest of 100, after 10 warm-up). With the count of an update's products it gives
+    /// `products_floor_ms`.
     pub matmul_gflops: f64,
     /// The matrix products of one timed update, in GFLOP (2 per multiply-add, counted as they
     /// run: forward and backward, both threads). `null` with the flex backend, whose layers
     /// are burn's own and not counted.
     pub products_gflop: Option<f64>,
     /// The least time an update's products could take at `matmul_gflops` on each of its
-    /// threads, in milliseconds: a floor for `ms_per_update` that leaves out everything else
-    /// (and that the two-thread update, whose halves are smaller products, cannot quite reach).
+    /// threads, in milliseconds: a floor for `ms_per_update` that leaves out everything else.
     pub products_floor_ms: Option<f64>,
 }
 
