@@ -3,9 +3,9 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
-use rand::rngs::StdRng;
 use rili::agents::{Agent, AgentConfig, Method};
 use rili::envs::{EnvConfig, EnvKind};
+use rili::rng::SeededRng;
 use rili::sim::fill_memory;
 
 fn update(c: &mut Criterion) {
@@ -14,7 +14,7 @@ fn update(c: &mut Criterion) {
     group.sample_size(30);
     for method in [Method::Rili, Method::Lili, Method::Sac] {
         let mut agent = Agent::new(method, &spec, AgentConfig::new());
-        let mut rng = StdRng::seed_from_u64(0);
+        let mut rng = SeededRng::seed_from_u64(0);
         fill_memory(&mut agent, EnvKind::Circle, 300, &mut rng);
         group.bench_function(method.name(), |b| b.iter(|| agent.update(&mut rng)));
     }

@@ -12,7 +12,7 @@ pub mod verify;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use rand::rngs::StdRng;
+use crate::rng::SeededRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -188,7 +188,7 @@ pub async fn run(config: &BotConfig) -> anyhow::Result<(Vec<BotOutcome>, Timings
     Ok((outcomes, client.timings(), started.elapsed().as_secs_f64()))
 }
 
-async fn think(config: &BotConfig, rng: &mut StdRng) {
+async fn think(config: &BotConfig, rng: &mut SeededRng) {
     let (a, b) = config.think_ms;
     if b > 0 {
         tokio::time::sleep(Duration::from_millis(rng.random_range(a..=b.max(a)))).await;
@@ -202,7 +202,7 @@ async fn play(
     i: u64,
     out: &mut BotOutcome,
 ) -> anyhow::Result<()> {
-    let mut rng = StdRng::seed_from_u64(config.seed.wrapping_mul(1_000_003).wrapping_add(i));
+    let mut rng = SeededRng::seed_from_u64(config.seed.wrapping_mul(1_000_003).wrapping_add(i));
     let has = |f| config.faults.contains(&f);
     let entered = client
         .call(

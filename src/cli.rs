@@ -4,6 +4,7 @@ pub mod analyze;
 pub mod bench;
 pub mod bench_serve;
 pub mod bots;
+pub mod experiment;
 pub mod export;
 pub mod pretrain;
 pub mod serve;
@@ -28,6 +29,8 @@ pub enum Command {
     Serve(serve::Opts),
     /// Run one method in one environment and write its interactions and summary.
     Simulate(simulate::Opts),
+    /// The paper's simulations as plans of runs: list, run, report, or a Slurm job array.
+    Experiment(experiment::Opts),
     /// Pretrain a study's robots on simulated humans before the first participant.
     Pretrain(pretrain::Opts),
     /// Run simulated participants against a server, with a report.
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Serve(opts) => serve::run(opts),
         Command::Simulate(opts) => simulate::run(opts),
+        Command::Experiment(opts) => experiment::run(opts),
         Command::Bench(opts) => bench::run(opts),
         Command::Bots(opts) => bots::run(opts),
         Command::Pretrain(opts) => pretrain::run(opts),
@@ -66,6 +70,29 @@ pub fn probability(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Progress of long work as a line of text for logs: `rili: 2500/10000 interactions (25%), 9.5
+/// min, about 28.5 min to go`.
+pub fn progress_line(
+    label: impl std::fmt::Display,
+    done: u64,
+    of: u64,
+    elapsed: std::time::Duration,
+) -> String {
+    let minutes = elapsed.as_secs_f64() / 60.0;
+    let left = if done == 0 {
+        String::new()
+    } else if done >= of {
+        ", done".to_string()
+    } else {
+        let to_go = minutes * (of - done) as f64 / done as f64;
+        format!(", about {to_go:.1} min to go")
+    };
+    format!(
+        "{label}: {done}/{of} interactions ({}%), {minutes:.1} min{left}",
+        done * 100 / of.max(1)
+    )
+}
+
 /// Threads one learning agent may use (1 or 2): the default is 2 when the machine has a
 /// spare core. See [`crate::agents::Agent::set_two_threads`].
 pub fn default_threads() -> u8 {
@@ -73,5 +100,22 @@ pub fn default_threads() -> u8 {
         2
     } else {
         1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn a_progress_line_says_how_far_and_how_long_to_go() {
+        let line = progress_line("rili", 2500, 10_000, Duration::from_secs(570));
+        assert_eq!(
+            line,
+            "rili: 2500/10000 interactions (25%), 9.5 min, about 28.5 min to go"
+        );
+        let line = progress_line("lili", 60, 60, Duration::from_secs(6));
+        assert_eq!(line, "lili: 60/60 interactions (100%), 0.1 min, done");
     }
 }

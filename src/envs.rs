@@ -6,6 +6,23 @@
 //! dynamics (probability `p_switch`), lets the partner pick its next strategy from the ego's
 //! final state, and puts the ego back home.
 
+/// Implements [`Environment::save_state`] and [`Environment::load_state`] for an environment
+/// that derives serde and keeps its spec in a skipped field `spec`.
+macro_rules! serde_state {
+    () => {
+        fn save_state(&self) -> Vec<u8> {
+            postcard::to_allocvec(self).expect("an environment's state always encodes")
+        }
+
+        fn load_state(&mut self, bytes: &[u8]) -> Result<(), postcard::Error> {
+            let mut loaded: Self = postcard::from_bytes(bytes)?;
+            loaded.spec = std::mem::take(&mut self.spec);
+            *self = loaded;
+            Ok(())
+        }
+    };
+}
+
 pub mod blocks;
 pub mod circle;
 pub mod circle_n;
@@ -17,8 +34,8 @@ pub mod tag;
 use std::fmt;
 use std::str::FromStr;
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 /// Timesteps in one interaction (H in the paper).
 pub const HORIZON: usize = 10;
@@ -33,7 +50,7 @@ pub const DEFAULT_P_RESET: f64 = 0.001;
 pub const DEFAULT_REWARD_SCALE: f32 = 100.0;
 
 /// Settings shared by every environment.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EnvConfig {
     /// Probability of drawing new partner dynamics at each interaction boundary.
     pub p_switch: f64,
@@ -54,7 +71,7 @@ impl Default for EnvConfig {
 }
 
 /// The fixed facts an agent needs about an environment.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct EnvSpec {
     /// Name used on the command line and in checkpoints.
     pub name: &'static str,
@@ -97,7 +114,7 @@ pub trait Environment: Send {
     /// Fixed facts about the environment.
     fn spec(&self) -> &EnvSpec;
     /// Starts a run: draws the first dynamics and strategy and puts the ego home.
-    fn reset(&mut self, rng: &mut StdRng);
+    fn reset(&mut self, rng: &mut SeededRng);
     /// The ego's current state.
     fn state(&self) -> &[f32];
     /// Steps taken in the current interaction (0 right after a boundary).
@@ -109,15 +126,24 @@ pub trait Environment: Send {
     /// Closes the interaction: measures, possible switch, the partner's next strategy, ego home.
     ///
     /// Panics when called before the last step.
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome;
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome;
     /// An id for the partner's current dynamics (a counter for Circle-N).
     fn partner(&self) -> u64;
     /// The Oracle's view of the partner's current strategy (length [`EnvSpec::oracle_dim`]).
     fn oracle(&self) -> Vec<f32>;
+    /// Everything about the environment that changes during a run, encoded exactly (a run's
+    /// checkpoint holds it).
+    fn save_state(&self) -> Vec<u8>;
+    /// Puts back a state written by [`Environment::save_state`] of the same kind of
+    /// environment; an error leaves the environment as it was.
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), postcard::Error>;
 }
 
 /// The environments `rili simulate --env` accepts.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum EnvKind {
     /// Pursuit-evasion on a circle with four partner dynamics.
     Circle,
@@ -194,7 +220,7 @@ impl FromStr for EnvKind {
 /// The ego's part of an environment: a clipped, additive state and a step counter.
 ///
 /// Environments whose ego moves by `state += clip(action)` hold one of these.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Ego {
     /// Current state.
     pub state: Vec<f32>,
@@ -273,7 +299,7 @@ pub fn distance(a: &[f32], b: &[f32]) -> f32 {
 }
 
 /// True with probability `p`; always draws exactly one number so runs stay aligned.
-pub fn chance(rng: &mut StdRng, p: f64) -> bool {
+pub fn chance(rng: &mut SeededRng, p: f64) -> bool {
     rng.random::<f64>() < p
 }
 
@@ -284,8 +310,8 @@ pub(crate) mod testing {
     use rand::SeedableRng;
 
     /// A seeded RNG for tests.
-    pub fn rng(seed: u64) -> StdRng {
-        StdRng::seed_from_u64(seed)
+    pub fn rng(seed: u64) -> SeededRng {
+        SeededRng::seed_from_u64(seed)
     }
 
     /// Plays one interaction with the same action at every step; returns the total reward.

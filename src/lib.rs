@@ -6,6 +6,8 @@ pub mod cblas;
 pub mod cli;
 pub mod db;
 pub mod envs;
+pub mod experiments;
+pub mod rng;
 pub mod sim;
 pub mod stats;
 pub mod study;

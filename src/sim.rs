@@ -3,15 +3,17 @@
 //! `rili simulate`, the benches and the tests all run experiments through [`Simulation`], so
 //! the numbers in the README come from the same loop a user runs.
 
+use std::collections::{BTreeSet, VecDeque};
+
 use rand::Rng;
-use rand::rngs::StdRng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::agents::{Agent, Interaction, Losses, Method as AgentMethod, Mode};
 use crate::envs::{EnvConfig, EnvKind, Environment, HORIZON, clip};
+use crate::rng::SeededRng;
 
 /// The methods `rili simulate --method` accepts.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Always the zero action: the ego stays home.
@@ -106,14 +108,36 @@ enum Policy {
     Agent(Box<Agent>),
 }
 
+/// What a run has accumulated so far: everything its [`Summary`] is computed from, and the
+/// partner's recent history the latent is computed from. A run's checkpoint saves it.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Progress {
+    /// Interactions played.
+    pub done: u64,
+    total: f64,
+    /// Rewards of the last 1,000 interactions.
+    last: VecDeque<f64>,
+    partners: BTreeSet<u64>,
+    measure_sums: Vec<f64>,
+    /// The last interactions, oldest first, as many as the latent needs.
+    history: VecDeque<Interaction>,
+    updates: u64,
+    last_losses: Option<Losses>,
+    /// Seconds spent playing, over every call of [`Simulation::play`].
+    elapsed_s: f64,
+}
+
 /// One run of a method in an environment.
 pub struct Simulation {
-    kind: EnvKind,
+    env_name: &'static str,
     env: Box<dyn Environment>,
     method: Method,
     policy: Policy,
     seed: u64,
     p_switch: f64,
+    learning: bool,
+    stream: u64,
+    progress: Progress,
 }
 
 impl Simulation {
@@ -132,18 +156,18 @@ impl Simulation {
                 Policy::Agent(Box::new(Agent::new(m, env.spec(), agent_config)))
             }
         };
-        Self {
-            kind,
-            env,
-            method,
-            policy,
-            seed,
-            p_switch,
-        }
+        Self::from_parts(env, method, policy, seed, p_switch)
     }
 
     /// A run of `agent` (a new one or one loaded from a checkpoint) in the environment `kind`.
     pub fn with_agent(kind: EnvKind, config: EnvConfig, agent: Agent, seed: u64) -> Self {
+        let p_switch = config.p_switch;
+        Self::in_env(kind.build(config), p_switch, agent, seed)
+    }
+
+    /// A run of `agent` in an environment built by the caller (a partner held fixed, say);
+    /// `p_switch` is what the summary reports.
+    pub fn in_env(env: Box<dyn Environment>, p_switch: f64, agent: Agent, seed: u64) -> Self {
         let method = match agent.method() {
             AgentMethod::Rili => Method::Rili,
             AgentMethod::Lili => Method::Lili,
@@ -151,19 +175,52 @@ impl Simulation {
             AgentMethod::Sac => Method::Sac,
             AgentMethod::Oracle => Method::Oracle,
         };
+        Self::from_parts(env, method, Policy::Agent(Box::new(agent)), seed, p_switch)
+    }
+
+    fn from_parts(
+        env: Box<dyn Environment>,
+        method: Method,
+        policy: Policy,
+        seed: u64,
+        p_switch: f64,
+    ) -> Self {
         Self {
-            kind,
-            p_switch: config.p_switch,
-            env: kind.build(config),
+            env_name: env.spec().name,
+            env,
             method,
-            policy: Policy::Agent(Box::new(agent)),
+            policy,
             seed,
+            p_switch,
+            learning: true,
+            stream: 0,
+            progress: Progress::default(),
         }
+    }
+
+    /// Stops (or resumes) learning: a frozen agent neither stores interactions nor updates,
+    /// and samples its actions from the policy from the first interaction on.
+    pub fn set_learning(&mut self, on: bool) {
+        self.learning = on;
+    }
+
+    /// Stores this run's interactions as the replay memory's stream `stream` (0 by default), so
+    /// that an agent continuing with a new partner never samples a window across the change.
+    pub fn set_stream(&mut self, stream: u64) {
+        self.stream = stream;
     }
 
     /// The learning agent, for methods that learn.
     pub fn agent(&self) -> Option<&Agent> {
         match &self.policy {
+            Policy::Agent(a) => Some(a),
+            Policy::Zero | Policy::Random => None,
+        }
+    }
+
+    /// The learning agent, to swap in one restored from a checkpoint.
+    pub fn agent_mut(&mut self) -> Option<&mut Agent> {
+        match &mut self.policy {
             Policy::Agent(a) => Some(a),
             Policy::Zero | Policy::Random => None,
         }
@@ -177,30 +234,73 @@ impl Simulation {
         }
     }
 
+    /// The environment, for saving its state.
+    pub fn env(&self) -> &dyn Environment {
+        self.env.as_ref()
+    }
+
+    /// The environment, for restoring its state.
+    pub fn env_mut(&mut self) -> &mut dyn Environment {
+        self.env.as_mut()
+    }
+
+    /// What the run has accumulated so far.
+    pub fn progress(&self) -> &Progress {
+        &self.progress
+    }
+
+    /// Continues from `progress` saved by an earlier run of the same simulation (with the
+    /// environment's state and the generator restored beside it).
+    pub fn set_progress(&mut self, progress: Progress) {
+        self.progress = progress;
+    }
+
     /// The environment's measure names, for the CSV header.
     pub fn measure_names(&self) -> &'static [&'static str] {
         self.env.spec().measures
     }
 
-    /// Plays `n` interactions, handing each finished one to `on_row`.
+    /// Plays `n` interactions from the start, handing each finished one to `on_row`.
     pub fn run(
         &mut self,
         n: u64,
-        rng: &mut StdRng,
-        mut on_row: impl FnMut(&Row) -> anyhow::Result<()>,
+        rng: &mut SeededRng,
+        on_row: impl FnMut(&Row) -> anyhow::Result<()>,
     ) -> anyhow::Result<Summary> {
-        let spec = self.env.spec().clone();
+        self.start(rng);
+        self.play(n, rng, on_row)?;
+        Ok(self.summary())
+    }
+
+    /// Starts a run: the environment's first partner and strategy, nothing played yet.
+    pub fn start(&mut self, rng: &mut SeededRng) {
         self.env.reset(rng);
-        let mut total = 0.0;
-        let mut last = std::collections::VecDeque::with_capacity(1000);
-        let mut partners = std::collections::HashSet::new();
-        let mut measure_sums = vec![0.0; spec.measures.len()];
+        self.progress = Progress {
+            measure_sums: vec![0.0; self.env.spec().measures.len()],
+            ..Progress::default()
+        };
+    }
+
+    /// Plays `n` more interactions, handing each finished one to `on_row`.
+    ///
+    /// A run played in several calls (with a checkpoint between them) draws the same numbers
+    /// and writes the same rows as one played in a single call.
+    pub fn play(
+        &mut self,
+        n: u64,
+        rng: &mut SeededRng,
+        mut on_row: impl FnMut(&Row) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let spec = self.env.spec().clone();
+        let mode = if self.learning {
+            Mode::Explore
+        } else {
+            Mode::Sample
+        };
         let mut action = vec![0.0f32; spec.action_dim];
-        let mut history: std::collections::VecDeque<Interaction> = Default::default();
-        let mut updates = 0;
-        let mut last_losses = None;
         let started = std::time::Instant::now();
-        for i in 1..=n {
+        let p = &mut self.progress;
+        for _ in 0..n {
             let mut reward = 0.0f64;
             let mut record = Interaction {
                 states: Vec::with_capacity(HORIZON * spec.state_dim),
@@ -210,7 +310,7 @@ impl Simulation {
                 next_oracle: Vec::new(),
             };
             let latent = match &self.policy {
-                Policy::Agent(agent) => agent.latent(history.make_contiguous(), rng),
+                Policy::Agent(agent) => agent.latent(p.history.make_contiguous(), rng),
                 Policy::Zero | Policy::Random => Vec::new(),
             };
             for _ in 0..HORIZON {
@@ -222,7 +322,7 @@ impl Simulation {
                         *a = rng.random_range(-spec.action_bound..=spec.action_bound)
                     }),
                     Policy::Agent(agent) => {
-                        action = agent.act(self.env.state(), &latent, &oracle, Mode::Explore, rng);
+                        action = agent.act(self.env.state(), &latent, &oracle, mode, rng);
                     }
                 }
                 let step = self.env.step(&action);
@@ -233,63 +333,100 @@ impl Simulation {
                 record.oracle.extend_from_slice(&oracle);
                 reward += step.reward as f64;
                 if let Policy::Agent(agent) = &mut self.policy
+                    && self.learning
                     && let Some(losses) = agent.update(rng)
                 {
-                    updates += 1;
-                    last_losses = Some(losses);
+                    p.updates += 1;
+                    p.last_losses = Some(losses);
                 }
             }
             let outcome = self.env.end_interaction(rng);
             if let Policy::Agent(agent) = &mut self.policy {
                 record.next_oracle = self.env.oracle();
-                if history.len() == agent.history_len().max(1) {
-                    history.pop_front();
+                if p.history.len() == agent.history_len().max(1) {
+                    p.history.pop_front();
                 }
-                history.push_back(record.clone());
-                agent.observe(0, record);
+                p.history.push_back(record.clone());
+                if self.learning {
+                    agent.observe(self.stream, record);
+                }
             }
-            partners.insert(outcome.partner);
-            for (s, m) in measure_sums.iter_mut().zip(&outcome.measures) {
+            p.done += 1;
+            p.partners.insert(outcome.partner);
+            for (s, m) in p.measure_sums.iter_mut().zip(&outcome.measures) {
                 *s += m;
             }
-            total += reward;
-            if last.len() == 1000 {
-                last.pop_front();
+            p.total += reward;
+            if p.last.len() == 1000 {
+                p.last.pop_front();
             }
-            last.push_back(reward);
-            on_row(&Row {
-                interaction: i,
+            p.last.push_back(reward);
+            let row = Row {
+                interaction: p.done,
                 partner: outcome.partner,
                 reward,
                 measures: outcome.measures,
-            })?;
+            };
+            if let Err(e) = on_row(&row) {
+                p.elapsed_s += started.elapsed().as_secs_f64();
+                return Err(e);
+            }
         }
-        let measures = spec
+        p.elapsed_s += started.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The summary of what has been played so far.
+    pub fn summary(&self) -> Summary {
+        let p = &self.progress;
+        let n = p.done.max(1) as f64;
+        let measures = self
+            .env
+            .spec()
             .measures
             .iter()
-            .zip(&measure_sums)
-            .map(|(name, s)| (name.to_string(), serde_json::json!(s / n.max(1) as f64)))
+            .zip(&p.measure_sums)
+            .map(|(name, s)| (name.to_string(), serde_json::json!(s / n)))
             .collect();
-        Ok(Summary {
-            env: self.kind.name().to_string(),
+        Summary {
+            env: self.env_name.to_string(),
             method: self.method.name().to_string(),
             seed: self.seed,
-            interactions: n,
+            interactions: p.done,
             p_switch: self.p_switch,
-            partners_met: partners.len() as u64,
-            mean_reward: total / n.max(1) as f64,
-            mean_reward_last_1000: last.iter().sum::<f64>() / last.len().max(1) as f64,
-            updates,
-            last_losses,
-            elapsed_s: started.elapsed().as_secs_f64(),
+            partners_met: p.partners.len() as u64,
+            mean_reward: p.total / n,
+            mean_reward_last_1000: p.last.iter().sum::<f64>() / p.last.len().max(1) as f64,
+            updates: p.updates,
+            last_losses: p.last_losses,
+            elapsed_s: p.elapsed_s,
             measures,
-        })
+        }
     }
+}
+
+/// The header of `interactions.csv` for an environment with these measures.
+pub fn csv_header(measures: &[&str]) -> String {
+    let mut header = String::from("interaction,partner,reward");
+    for m in measures {
+        header.push(',');
+        header.push_str(m);
+    }
+    header
+}
+
+/// Writes one row of `interactions.csv`.
+pub fn write_row(w: &mut impl std::io::Write, row: &Row) -> std::io::Result<()> {
+    write!(w, "{},{},{}", row.interaction, row.partner, row.reward)?;
+    for m in &row.measures {
+        write!(w, ",{m}")?;
+    }
+    writeln!(w)
 }
 
 /// Feeds `agent` `n` interactions of uniformly random actions in a fresh `kind` environment,
 /// as one stream (for benchmarks and tests that need a filled replay memory).
-pub fn fill_memory(agent: &mut Agent, kind: EnvKind, n: usize, rng: &mut StdRng) {
+pub fn fill_memory(agent: &mut Agent, kind: EnvKind, n: usize, rng: &mut SeededRng) {
     let mut env = kind.build(EnvConfig::default());
     let spec = env.spec().clone();
     env.reset(rng);

@@ -195,11 +195,11 @@ mod fused {
 
 #[cfg(all(test, not(feature = "flex")))]
 mod tests {
+    use crate::rng::SeededRng;
     use burn::module::{Module, ModuleVisitor, Param};
     use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
     use burn::prelude::*;
     use rand::SeedableRng;
-    use rand::rngs::StdRng;
 
     use super::adam;
     use crate::agents::nets::{Activation, Mlp, cpu_device, matrix, normal_vec, values};
@@ -228,7 +228,7 @@ mod tests {
 
     /// A network and a batch whose loss has gradients of both signs.
     fn net_and_batch(device: &Device) -> (Mlp, Tensor<2>, Tensor<2>) {
-        let mut rng = StdRng::seed_from_u64(11);
+        let mut rng = SeededRng::seed_from_u64(11);
         let net = Mlp::new(3, &[8, 8], 2, Activation::Relu, &mut rng, device);
         let x = matrix(normal_vec(16 * 3, &mut rng), 16, 3, device);
         let y = matrix(normal_vec(16 * 2, &mut rng), 16, 2, device);

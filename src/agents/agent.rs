@@ -1,9 +1,9 @@
 //! One agent interface for every caller: `latent`/`act`/`plan`, `observe`, `update`.
 
+use crate::rng::SeededRng;
 use burn::module::Module;
 use burn::prelude::*;
 use rand::SeedableRng;
-use rand::rngs::StdRng;
 
 use super::lili::{self, Lili, LiliNets, PairBatch};
 use super::memory::{Interaction, Memory};
@@ -70,7 +70,7 @@ impl Agent {
     /// A fresh agent of `method` for the environment `spec`.
     pub fn new(method: Method, spec: &EnvSpec, config: AgentConfig) -> Self {
         let device = cpu_device();
-        let mut rng = StdRng::seed_from_u64(config.seed);
+        let mut rng = SeededRng::seed_from_u64(config.seed);
         let (s, z) = (spec.state_dim, config.z_dim);
         let rep = match method {
             Method::Rili => Representation::Rili(Rili::new(
@@ -229,7 +229,7 @@ impl Agent {
     }
 
     /// The latent for the next interaction; see [`Planner::latent`].
-    pub fn latent(&self, history: &[Interaction], rng: &mut StdRng) -> Vec<f32> {
+    pub fn latent(&self, history: &[Interaction], rng: &mut SeededRng) -> Vec<f32> {
         self.planner().latent(history, rng)
     }
 
@@ -240,7 +240,7 @@ impl Agent {
         latent: &[f32],
         oracle: &[f32],
         mode: Mode,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
     ) -> Vec<f32> {
         self.planner().act(state, latent, oracle, mode, rng)
     }
@@ -251,7 +251,7 @@ impl Agent {
         history: &[Interaction],
         transition: impl Fn(&[f32], &[f32]) -> Vec<f32>,
         mode: Mode,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
     ) -> Plan {
         self.planner().plan(history, transition, mode, rng)
     }
@@ -276,7 +276,7 @@ impl Agent {
     ///
     /// Returns `None`, doing nothing, while the agent is not [`Agent::ready`]. The calling
     /// thread flushes subnormal floats to zero from then on ([`flush_subnormals`]).
-    pub fn update(&mut self, rng: &mut StdRng) -> Option<Losses> {
+    pub fn update(&mut self, rng: &mut SeededRng) -> Option<Losses> {
         if !self.ready() {
             return None;
         }

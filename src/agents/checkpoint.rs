@@ -73,12 +73,14 @@ pub fn write_atomic(
     Ok(())
 }
 
-fn frame(w: &mut impl Write, bytes: &[u8]) -> std::io::Result<()> {
+/// Writes one frame: its length as a little-endian `u64`, then the bytes.
+pub fn frame(w: &mut impl Write, bytes: &[u8]) -> std::io::Result<()> {
     w.write_all(&(bytes.len() as u64).to_le_bytes())?;
     w.write_all(bytes)
 }
 
-fn read_frame(r: &mut impl Read) -> anyhow::Result<Vec<u8>> {
+/// Reads one frame written by [`frame`].
+pub fn read_frame(r: &mut impl Read) -> anyhow::Result<Vec<u8>> {
     let mut len = [0u8; 8];
     r.read_exact(&mut len)
         .context("the checkpoint is truncated")?;
@@ -96,6 +98,12 @@ fn read_frame(r: &mut impl Read) -> anyhow::Result<Vec<u8>> {
 impl Agent {
     /// Saves the agent (not its replay memory) to `path`.
     pub fn save(&self, path: &Path) -> anyhow::Result<()> {
+        write_atomic(path, |w| self.write_to(w))
+            .with_context(|| format!("saving the agent to {}", path.display()))
+    }
+
+    /// Writes the agent (not its replay memory) in the checkpoint format of [`Agent::save`].
+    pub fn write_to(&self, w: &mut impl Write) -> anyhow::Result<()> {
         let header = Header {
             method: self.method,
             env: self.env.clone(),
@@ -122,14 +130,11 @@ impl Agent {
             }
             Representation::None => {}
         }
-        write_atomic(path, |w| {
-            w.write_all(MAGIC)?;
-            for f in &frames {
-                frame(w, f)?;
-            }
-            Ok(())
-        })
-        .with_context(|| format!("saving the agent to {}", path.display()))
+        w.write_all(MAGIC)?;
+        for f in &frames {
+            frame(w, f)?;
+        }
+        Ok(())
     }
 
     /// Reads only the header of a checkpoint.
@@ -141,13 +146,25 @@ impl Agent {
 
     /// Loads an agent saved by [`Agent::save`], refusing one of another method or environment.
     pub fn load(path: &Path, method: Method, spec: &EnvSpec) -> anyhow::Result<Self> {
-        let mut r = open(path)?;
-        let header: Header = serde_json::from_slice(&read_frame(&mut r)?)
+        let file = File::open(path)
+            .with_context(|| format!("opening the checkpoint {}", path.display()))?;
+        Self::read_from(&mut BufReader::new(file), method, spec)
+            .with_context(|| format!("loading the checkpoint {}", path.display()))
+    }
+
+    /// Reads an agent written by [`Agent::write_to`], refusing one of another method or
+    /// environment.
+    pub fn read_from(r: &mut impl Read, method: Method, spec: &EnvSpec) -> anyhow::Result<Self> {
+        let mut magic = vec![0u8; MAGIC.len()];
+        r.read_exact(&mut magic)
+            .ok()
+            .filter(|_| magic == MAGIC)
+            .context("not a rili checkpoint")?;
+        let header: Header = serde_json::from_slice(&read_frame(r)?)
             .context("the checkpoint header is not valid")?;
         if header.method != method || header.env != spec.name {
             bail!(
-                "{} holds a {} agent for {}, not a {} agent for {}",
-                path.display(),
+                "it holds a {} agent for {}, not a {} agent for {}",
                 header.method,
                 header.env,
                 method,
@@ -158,19 +175,19 @@ impl Agent {
         agent.updates = header.updates;
         agent.interactions_seen = header.interactions_seen;
         let sac = &mut agent.sac;
-        sac.actor = load_module(sac.actor.clone(), read_frame(&mut r)?)?;
-        sac.critics = load_module(sac.critics.clone(), read_frame(&mut r)?)?;
-        sac.target = load_module(sac.target.clone(), read_frame(&mut r)?)?;
-        sac.actor_opt = optimizer(read_frame(&mut r)?)?;
-        sac.critic_opt = optimizer(read_frame(&mut r)?)?;
+        sac.actor = load_module(sac.actor.clone(), read_frame(r)?)?;
+        sac.critics = load_module(sac.critics.clone(), read_frame(r)?)?;
+        sac.target = load_module(sac.target.clone(), read_frame(r)?)?;
+        sac.actor_opt = optimizer(read_frame(r)?)?;
+        sac.critic_opt = optimizer(read_frame(r)?)?;
         match &mut agent.rep {
             Representation::Rili(x) => {
-                x.nets = load_module(x.nets.clone(), read_frame(&mut r)?)?;
-                x.opt = optimizer(read_frame(&mut r)?)?;
+                x.nets = load_module(x.nets.clone(), read_frame(r)?)?;
+                x.opt = optimizer(read_frame(r)?)?;
             }
             Representation::Lili(x) => {
-                x.nets = load_module(x.nets.clone(), read_frame(&mut r)?)?;
-                x.opt = optimizer(read_frame(&mut r)?)?;
+                x.nets = load_module(x.nets.clone(), read_frame(r)?)?;
+                x.opt = optimizer(read_frame(r)?)?;
             }
             Representation::None => {}
         }
@@ -217,32 +234,36 @@ fn read_floats(r: &mut impl Read) -> anyhow::Result<Vec<f32>> {
 
 /// Saves a replay memory (for `simulate --save`; the server rebuilds its memory from SQLite).
 pub fn save_memory(memory: &Memory, path: &Path) -> anyhow::Result<()> {
-    write_atomic(path, |w| {
-        w.write_all(MEMORY_MAGIC)?;
-        w.write_all(&(memory.window() as u32).to_le_bytes())?;
-        w.write_all(&(memory.len() as u64).to_le_bytes())?;
-        for (stream, i) in memory.iter() {
-            w.write_all(&stream.to_le_bytes())?;
-            for xs in [&i.states, &i.actions, &i.rewards, &i.oracle, &i.next_oracle] {
-                floats(w, xs)?;
-            }
+    write_atomic(path, |w| write_memory(memory, w))
+        .with_context(|| format!("saving the replay memory to {}", path.display()))
+}
+
+/// Writes a replay memory in the format of [`save_memory`].
+pub fn write_memory(memory: &Memory, w: &mut impl Write) -> anyhow::Result<()> {
+    w.write_all(MEMORY_MAGIC)?;
+    w.write_all(&(memory.window() as u32).to_le_bytes())?;
+    w.write_all(&(memory.len() as u64).to_le_bytes())?;
+    for (stream, i) in memory.iter() {
+        w.write_all(&stream.to_le_bytes())?;
+        for xs in [&i.states, &i.actions, &i.rewards, &i.oracle, &i.next_oracle] {
+            floats(w, xs)?;
         }
-        Ok(())
-    })
-    .with_context(|| format!("saving the replay memory to {}", path.display()))
+    }
+    Ok(())
 }
 
 /// Loads a replay memory written by [`save_memory`].
 pub fn load_memory(path: &Path) -> anyhow::Result<Memory> {
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let mut r = BufReader::new(file);
+    read_memory(&mut BufReader::new(file))
+        .with_context(|| format!("reading the replay memory {}", path.display()))
+}
+
+/// Reads a replay memory written by [`write_memory`].
+pub fn read_memory(r: &mut impl Read) -> anyhow::Result<Memory> {
     let mut magic = vec![0u8; MEMORY_MAGIC.len()];
     r.read_exact(&mut magic)?;
-    ensure!(
-        magic == MEMORY_MAGIC,
-        "{} is not a rili replay memory",
-        path.display()
-    );
+    ensure!(magic == MEMORY_MAGIC, "not a rili replay memory");
     let mut u32b = [0u8; 4];
     r.read_exact(&mut u32b)?;
     let mut memory = Memory::new(u32::from_le_bytes(u32b) as usize);
@@ -252,11 +273,11 @@ pub fn load_memory(path: &Path) -> anyhow::Result<Memory> {
         r.read_exact(&mut u64b)?;
         let stream = u64::from_le_bytes(u64b);
         let interaction = Interaction {
-            states: read_floats(&mut r)?,
-            actions: read_floats(&mut r)?,
-            rewards: read_floats(&mut r)?,
-            oracle: read_floats(&mut r)?,
-            next_oracle: read_floats(&mut r)?,
+            states: read_floats(r)?,
+            actions: read_floats(r)?,
+            rewards: read_floats(r)?,
+            oracle: read_floats(r)?,
+            next_oracle: read_floats(r)?,
         };
         memory.push(stream, interaction);
     }

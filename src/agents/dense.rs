@@ -278,9 +278,9 @@ impl<C: CheckpointStrategy> DenseOps for Autodiff<NdArray, C> {
 
 #[cfg(test)]
 mod tests {
+    use crate::rng::SeededRng;
     use burn::prelude::*;
     use rand::SeedableRng;
-    use rand::rngs::StdRng;
 
     use super::dense;
     use crate::agents::nets::{
@@ -303,7 +303,7 @@ mod tests {
         transposed_x: bool,
     ) -> [Vec<f32>; 4] {
         let device = cpu_device();
-        let mut rng = StdRng::seed_from_u64(5);
+        let mut rng = SeededRng::seed_from_u64(5);
         let (n, i, o) = (9, 6, 4);
         let x = if transposed_x {
             // A transposed view, as backward passes hand to products.
@@ -368,7 +368,7 @@ mod tests {
     #[test]
     fn without_autodiff_it_gives_the_same_values() {
         let device = cpu_device().inner();
-        let mut rng = StdRng::seed_from_u64(9);
+        let mut rng = SeededRng::seed_from_u64(9);
         let x = matrix(normal_vec(12, &mut rng), 4, 3, &device);
         let w = matrix(normal_vec(6, &mut rng), 3, 2, &device);
         let b = Tensor::<1>::from_floats(normal_vec(2, &mut rng).as_slice(), &device);
@@ -410,7 +410,7 @@ mod tests {
         // [4, 5] data through 5 → 7 → 3: the forward products, both weight gradients, the second
         // layer's input gradient, and none for the data's.
         let device = cpu_device();
-        let mut rng = StdRng::seed_from_u64(2);
+        let mut rng = SeededRng::seed_from_u64(2);
         let net = Mlp::new(5, &[7], 3, Activation::Tanh, &mut rng, &device);
         let x = normal(4, 5, &mut rng, &device);
         let before = multiply_adds();
@@ -462,7 +462,7 @@ mod tests {
     fn a_network_through_it_is_burns() {
         let device = cpu_device();
         for act in [Activation::Relu, Activation::Tanh] {
-            let mut rng = StdRng::seed_from_u64(3);
+            let mut rng = SeededRng::seed_from_u64(3);
             let net = Mlp::new(5, &[16, 16], 3, act, &mut rng, &device);
             let x = matrix(normal_vec(20 * 5, &mut rng), 20, 5, &device);
             let r = matrix(normal_vec(20 * 3, &mut rng), 20, 3, &device);

@@ -3,10 +3,10 @@
 //! strategy expected next, and a decoder reconstructs the next interaction's rewards from it.
 //! SILI (Wang et al., 2021) uses the same networks and adds a stability reward to SAC.
 
+use crate::rng::SeededRng;
 use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use rand::rngs::StdRng;
 
 use super::adam::adam;
 use super::nets::{Activation, Mlp, matrix};
@@ -42,7 +42,7 @@ impl LiliNets {
         h: usize,
         z: usize,
         hidden: usize,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
         device: &Device,
     ) -> Self {
         let hh = [hidden, hidden];

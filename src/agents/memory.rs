@@ -6,11 +6,11 @@
 
 use std::collections::HashMap;
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 /// One finished interaction, as the agents learn from it.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Interaction {
     /// The state before each action: `H × state_dim`, row-major.
     pub states: Vec<f32>,
@@ -106,7 +106,7 @@ impl Memory {
     /// Draws `n` windows uniformly (with replacement); each is oldest first.
     ///
     /// Returns an empty list when no full window exists yet.
-    pub fn sample(&self, n: usize, rng: &mut StdRng) -> Vec<Vec<&Interaction>> {
+    pub fn sample(&self, n: usize, rng: &mut SeededRng) -> Vec<Vec<&Interaction>> {
         if self.ends.is_empty() {
             return Vec::new();
         }
@@ -169,7 +169,7 @@ mod tests {
         }
         assert_eq!(m.len(), 6);
         assert_eq!(m.windows(), 2);
-        let mut rng = StdRng::seed_from_u64(0);
+        let mut rng = SeededRng::seed_from_u64(0);
         for w in m.sample(50, &mut rng) {
             let xs: Vec<f32> = w.iter().map(|i| i.rewards[0]).collect();
             assert!(xs == [1.0, 2.0, 3.0] || xs == [2.0, 3.0, 4.0], "{xs:?}");
@@ -182,9 +182,9 @@ mod tests {
         for x in 0..4 {
             m.push(0, tagged(x as f32));
         }
-        assert!(m.sample(3, &mut StdRng::seed_from_u64(0)).is_empty());
+        assert!(m.sample(3, &mut SeededRng::seed_from_u64(0)).is_empty());
         m.push(0, tagged(4.0));
-        assert_eq!(m.sample(3, &mut StdRng::seed_from_u64(0)).len(), 3);
+        assert_eq!(m.sample(3, &mut SeededRng::seed_from_u64(0)).len(), 3);
     }
 
     #[test]

@@ -1,10 +1,10 @@
 //! Multi-layer perceptrons and the tensor plumbing shared by every agent.
 
+use crate::rng::SeededRng;
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::prelude::*;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 thread_local! {
     static MULTIPLY_ADDS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
@@ -48,7 +48,7 @@ impl Mlp {
         hidden: &[usize],
         d_out: usize,
         activation: Activation,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
         device: &Device,
     ) -> Self {
         let mut sizes = vec![d_in];
@@ -206,7 +206,7 @@ pub fn fast_tanh_f32(x: f32) -> f32 {
     1.0 - 2.0 / ((x.clamp(-15.0, 15.0) * 2.0).exp() + 1.0)
 }
 
-fn xavier_linear(d_in: usize, d_out: usize, rng: &mut StdRng, device: &Device) -> Linear {
+fn xavier_linear(d_in: usize, d_out: usize, rng: &mut SeededRng, device: &Device) -> Linear {
     let a = (6.0 / (d_in + d_out) as f32).sqrt();
     let w: Vec<f32> = (0..d_in * d_out).map(|_| rng.random_range(-a..a)).collect();
     Linear {
@@ -261,12 +261,12 @@ pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 }
 
 /// A `[rows, cols]` tensor of standard normal draws from `rng`.
-pub fn normal(rows: usize, cols: usize, rng: &mut StdRng, device: &Device) -> Tensor<2> {
+pub fn normal(rows: usize, cols: usize, rng: &mut SeededRng, device: &Device) -> Tensor<2> {
     matrix(normal_vec(rows * cols, rng), rows, cols, device)
 }
 
 /// `n` standard normal draws (Box–Muller), so that every draw comes from the run's own RNG.
-pub fn normal_vec(n: usize, rng: &mut StdRng) -> Vec<f32> {
+pub fn normal_vec(n: usize, rng: &mut SeededRng) -> Vec<f32> {
     let mut out = Vec::with_capacity(n + 1);
     while out.len() < n {
         let u1: f32 = rng.random_range(f32::MIN_POSITIVE..1.0);

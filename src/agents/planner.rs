@@ -2,9 +2,9 @@
 
 use std::sync::OnceLock;
 
+use crate::rng::SeededRng;
 use burn::prelude::*;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::Method;
 use super::agent::{Mode, Plan};
@@ -62,7 +62,7 @@ impl Planner {
     /// The latent for the next interaction from the partner's recent history (oldest first).
     ///
     /// Zeros until [`Planner::history_len`] interactions exist; empty for SAC and Oracle.
-    pub fn latent(&self, history: &[Interaction], rng: &mut StdRng) -> Vec<f32> {
+    pub fn latent(&self, history: &[Interaction], rng: &mut SeededRng) -> Vec<f32> {
         let k = self.history_len;
         if k == 0 {
             return Vec::new();
@@ -94,7 +94,7 @@ impl Planner {
         latent: &[f32],
         oracle: &[f32],
         mode: Mode,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
     ) -> Vec<f32> {
         let a = self.spec.action_dim;
         if mode == Mode::Explore && self.exploring {
@@ -117,7 +117,7 @@ impl Planner {
         values(action)
     }
 
-    fn random_action(&self, rng: &mut StdRng) -> Vec<f32> {
+    fn random_action(&self, rng: &mut SeededRng) -> Vec<f32> {
         let b = self.spec.action_bound;
         (0..self.spec.action_dim)
             .map(|_| rng.random_range(-b..=b))
@@ -126,7 +126,13 @@ impl Planner {
 
     /// [`Planner::act`] without the Oracle's view, on the plain-array actor: the same
     /// actions to rounding, drawing the same random numbers.
-    fn act_plain(&self, state: &[f32], latent: &[f32], mode: Mode, rng: &mut StdRng) -> Vec<f32> {
+    fn act_plain(
+        &self,
+        state: &[f32],
+        latent: &[f32],
+        mode: Mode,
+        rng: &mut SeededRng,
+    ) -> Vec<f32> {
         if mode == Mode::Explore && self.exploring {
             return self.random_action(rng);
         }
@@ -149,7 +155,7 @@ impl Planner {
         history: &[Interaction],
         transition: impl Fn(&[f32], &[f32]) -> Vec<f32>,
         mode: Mode,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
     ) -> Plan {
         assert_ne!(
             self.method,

@@ -4,10 +4,10 @@
 //!
 //! The predictor takes (z, p), as the authors' code does; the paper's φ also reads τ.
 
+use crate::rng::SeededRng;
 use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use rand::rngs::StdRng;
 
 use super::adam::adam;
 use super::nets::{Activation, Mlp, matrix, normal};
@@ -72,7 +72,7 @@ impl RiliNets {
         z: usize,
         p: usize,
         hidden: usize,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
         device: &Device,
     ) -> Self {
         let hh = [hidden, hidden];
@@ -105,7 +105,7 @@ impl RiliNets {
     }
 
     /// Latents from windows of four strategies: `[m, 4, Z] -> [m, 2Z + P]`.
-    pub fn latents(&self, z: Tensor<3>, rng: &mut StdRng) -> Tensor<2> {
+    pub fn latents(&self, z: Tensor<3>, rng: &mut SeededRng) -> Tensor<2> {
         let [m, k, zd] = z.dims();
         let device = z.device();
         let (mp, lvp) = gaussian(self.enc_p.forward(z.clone().reshape([m, k * zd])), self.p);
@@ -118,7 +118,7 @@ impl RiliNets {
     }
 
     /// The three-part loss of the spec on a batch of windows.
-    pub fn loss(&self, batch: &WindowBatch, rng: &mut StdRng, device: &Device) -> Tensor<1> {
+    pub fn loss(&self, batch: &WindowBatch, rng: &mut SeededRng, device: &Device) -> Tensor<1> {
         let (b, w) = (batch.b, WINDOW);
         let (z, p) = (self.z, self.p);
         let tau_dim = batch.taus.len() / (b * w);
@@ -175,7 +175,7 @@ impl Rili {
     }
 
     /// One Adam step on the loss; returns the loss before the step.
-    pub fn update(&mut self, batch: &WindowBatch, rng: &mut StdRng, device: &Device) -> f32 {
+    pub fn update(&mut self, batch: &WindowBatch, rng: &mut SeededRng, device: &Device) -> f32 {
         let loss = self.nets.loss(batch, rng, device);
         let value = loss.clone().into_scalar::<f32>();
         let grads = GradientsParams::from_grads(loss.backward(), &self.nets);

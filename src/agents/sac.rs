@@ -4,10 +4,10 @@
 //! Hidden layers use ReLU, as the authors' code does (the paper says tanh; either is allowed
 //! by the spec, and ReLU is several times faster in burn 0.22).
 
+use crate::rng::SeededRng;
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use rand::rngs::StdRng;
 
 use super::adam::adam;
 use super::nets::{
@@ -192,7 +192,7 @@ impl Sac {
         action_dim: usize,
         bound: f32,
         settings: SacSettings,
-        rng: &mut StdRng,
+        rng: &mut SeededRng,
         device: &Device,
     ) -> Self {
         let h = [settings.hidden, settings.hidden];
@@ -201,8 +201,9 @@ impl Sac {
             action_dim,
             bound,
         };
-        let q =
-            |rng: &mut StdRng| Mlp::new(obs_dim + action_dim, &h, 1, Activation::Relu, rng, device);
+        let q = |rng: &mut SeededRng| {
+            Mlp::new(obs_dim + action_dim, &h, 1, Activation::Relu, rng, device)
+        };
         let critics = Critics {
             q1: q(rng),
             q2: q(rng),
@@ -246,7 +247,7 @@ impl Sac {
     /// With [`Sac::set_two_threads`] on, the update runs on two threads
     /// ([`Sac::update_split`]): the same update to float rounding, not bit for bit (the actor's
     /// gradient is summed from two halves).
-    pub fn update(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+    pub fn update(&mut self, batch: &Transitions, rng: &mut SeededRng) -> SacLosses {
         if self.two_threads && batch.rewards.len() >= 2 {
             return self.update_split(batch, rng);
         }
@@ -299,7 +300,7 @@ impl Sac {
     /// goes through both critics), and the halves' gradients are added before the Adam step.
     /// The noise is drawn as the one-thread update draws it, and the TD targets come from both
     /// halves' actor heads.
-    fn update_split(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+    fn update_split(&mut self, batch: &Transitions, rng: &mut SeededRng) -> SacLosses {
         let n = batch.rewards.len();
         let (od, ad) = (self.obs_dim, self.action_dim);
         let half = n / 2;
@@ -447,7 +448,7 @@ fn critic_term(q: &Mlp, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
 impl Sac {
     /// The update written plainly (a second actor pass over every next observation), to
     /// show that the shared pass of [`Sac::update`] computes the same thing.
-    pub(super) fn update_plain(&mut self, batch: &Transitions, rng: &mut StdRng) -> SacLosses {
+    pub(super) fn update_plain(&mut self, batch: &Transitions, rng: &mut SeededRng) -> SacLosses {
         let n = batch.rewards.len();
         let (od, ad) = (self.obs_dim, self.action_dim);
         let s = &self.settings;

@@ -1,9 +1,9 @@
 //! Tests of the agents' mechanics, on small networks where the point is not learning.
 
+use crate::rng::SeededRng;
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use rand::SeedableRng;
-use rand::rngs::StdRng;
 
 use super::agent::{Representation, window_batch};
 use super::nets::values;
@@ -24,9 +24,9 @@ fn agent(method: Method, env: EnvKind, config: AgentConfig) -> Agent {
     Agent::new(method, &spec, config)
 }
 
-fn filled(method: Method, n: usize) -> (Agent, StdRng) {
+fn filled(method: Method, n: usize) -> (Agent, SeededRng) {
     let mut a = agent(method, EnvKind::Circle, small());
-    let mut rng = StdRng::seed_from_u64(7);
+    let mut rng = SeededRng::seed_from_u64(7);
     fill_memory(&mut a, EnvKind::Circle, n, &mut rng);
     (a, rng)
 }
@@ -61,7 +61,7 @@ fn the_rili_loss_decreases_on_a_fixed_batch() {
         unreachable!()
     };
     let losses: Vec<f32> = (0..60)
-        .map(|_| r.update(&batch, &mut StdRng::seed_from_u64(1), &device))
+        .map(|_| r.update(&batch, &mut SeededRng::seed_from_u64(1), &device))
         .collect();
     let (first, last) = (losses[0], losses[59]);
     assert!(last < 0.5 * first, "loss went from {first} to {last}");
@@ -126,7 +126,7 @@ fn a_checkpoint_round_trip_reproduces_the_next_actions() {
         assert_eq!(b.updates(), a.updates());
         let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).take(6).collect();
         let act = |x: &mut Agent, seed: u64| {
-            let mut r = StdRng::seed_from_u64(seed);
+            let mut r = SeededRng::seed_from_u64(seed);
             // One more update on each side first: the optimiser states must match too.
             x.update(&mut r);
             let latent = x.latent(&history, &mut r);
@@ -213,7 +213,7 @@ fn updates_start_once_more_than_fifty_interactions_are_stored() {
 fn actions_stay_in_the_box_and_explore_at_first() {
     let spec = EnvKind::Robot.build(EnvConfig::default()).spec().clone();
     let a = Agent::new(Method::Sac, &spec, AgentConfig::new().with_sac_hidden(16));
-    let mut rng = StdRng::seed_from_u64(3);
+    let mut rng = SeededRng::seed_from_u64(3);
     assert!(a.exploring());
     for mode in [Mode::Explore, Mode::Sample, Mode::Greedy] {
         let act = a.act(&spec.home, &[], &[], mode, &mut rng);
@@ -252,9 +252,9 @@ fn planning_on_plain_arrays_gives_the_actions_of_the_tensor_actor() {
         let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).collect();
         let step = |s: &[f32], u: &[f32]| vec![s[0] + u[0], s[1] + u[1]];
         for mode in [Mode::Sample, Mode::Greedy] {
-            let plan = a.plan(&history, step, mode, &mut StdRng::seed_from_u64(11));
+            let plan = a.plan(&history, step, mode, &mut SeededRng::seed_from_u64(11));
             // The same interaction one tensor action at a time, from the same draws.
-            let mut rng = StdRng::seed_from_u64(11);
+            let mut rng = SeededRng::seed_from_u64(11);
             let latent = a.latent(&history, &mut rng);
             assert_eq!(plan.latent, latent);
             let mut state = a.spec.home.clone();
@@ -303,7 +303,7 @@ fn the_shared_actor_pass_computes_the_plain_sac_update() {
         let windows = fast.memory.sample(8, &mut rng);
         let latents = vec![0.25; 2 * windows.len() * fast.latent_dim()];
         let batch = fast.transitions(&windows, &latents);
-        let (mut r1, mut r2) = (StdRng::seed_from_u64(3), StdRng::seed_from_u64(3));
+        let (mut r1, mut r2) = (SeededRng::seed_from_u64(3), SeededRng::seed_from_u64(3));
         for _ in 0..3 {
             let l1 = fast.sac.update(&batch, &mut r1);
             let l2 = plain.sac.update_plain(&batch, &mut r2);

@@ -2,8 +2,8 @@
 
 use std::f32::consts::{PI, TAU};
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use crate::envs::blocks::{BlockPartner, N_BLOCKS};
 use crate::envs::circle::{self, CircleDynamics};
@@ -75,7 +75,7 @@ impl Policy {
     }
 
     /// A concrete policy for one bot: `mixed` draws one of the game's rules.
-    pub fn for_bot(&self, game: &str, rng: &mut StdRng) -> Policy {
+    pub fn for_bot(&self, game: &str, rng: &mut SeededRng) -> Policy {
         if *self != Policy::Mixed {
             return self.clone();
         }
@@ -122,7 +122,7 @@ pub fn next_theta(
     mem: &mut Memory,
     robot_final: Option<[f32; 2]>,
     max_step: f32,
-    rng: &mut StdRng,
+    rng: &mut SeededRng,
 ) -> f32 {
     let Some(prev) = mem.theta else {
         let t = rng.random_range(0.0..TAU);
@@ -151,7 +151,7 @@ pub fn next_block(
     p: &Policy,
     mem: &mut Memory,
     robot_pick: Option<usize>,
-    rng: &mut StdRng,
+    rng: &mut SeededRng,
 ) -> usize {
     let Policy::Blocks(partner) = p else {
         return rng.random_range(0..N_BLOCKS);
@@ -199,7 +199,7 @@ mod tests {
 
     #[test]
     fn tag_bots_stay_within_the_arc() {
-        let mut rng = StdRng::seed_from_u64(1);
+        let mut rng = SeededRng::seed_from_u64(1);
         for name in ["circle1", "circle4", "circle-n", "new2", "new3", "new4"] {
             let p = Policy::parse(name).unwrap();
             let mut mem = Memory::default();
@@ -220,7 +220,7 @@ mod tests {
     fn a_collaborative_bot_follows_the_robot() {
         let p = Policy::parse("collaborative").unwrap();
         let mut mem = Memory::default();
-        let mut rng = StdRng::seed_from_u64(1);
+        let mut rng = SeededRng::seed_from_u64(1);
         next_block(&p, &mut mem, None, &mut rng);
         assert_eq!(next_block(&p, &mut mem, Some(3), &mut rng), 3);
         let c = Policy::parse("competitive").unwrap();

@@ -2,9 +2,9 @@
 
 use std::time::Instant;
 
+use crate::rng::SeededRng;
 use anyhow::ensure;
 use rand::SeedableRng;
-use rand::rngs::StdRng;
 use serde::Serialize;
 
 use crate::agents::nets::multiply_adds;
@@ -145,7 +145,7 @@ pub fn time_update(
     let spec = env.build(EnvConfig::default()).spec().clone();
     let mut agent = Agent::new(method, &spec, AgentConfig::new());
     agent.set_two_threads(two_threads);
-    let mut rng = StdRng::seed_from_u64(0);
+    let mut rng = SeededRng::seed_from_u64(0);
     fill_memory(&mut agent, env, 300, &mut rng);
     ensure!(
         agent.ready(),
@@ -204,7 +204,7 @@ pub fn time_update(
 fn matmul_gflops() -> f64 {
     use burn::prelude::Tensor;
     let device = crate::agents::nets::cpu_device().inner();
-    let mut rng = StdRng::seed_from_u64(0);
+    let mut rng = SeededRng::seed_from_u64(0);
     let (m, k, n) = (500, 256, 256);
     let a: Tensor<2> = crate::agents::nets::normal(m, k, &mut rng, &device);
     let b: Tensor<2> = crate::agents::nets::normal(k, n, &mut rng, &device);

@@ -83,7 +83,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                     let tenth = done * 10 / of.max(1);
                     if lines && tenth > *tenths {
                         *tenths = tenth;
-                        eprintln!("{}", progress_line(*m, done, of, started.elapsed()));
+                        eprintln!("{}", super::progress_line(*m, done, of, started.elapsed()));
                     }
                 }
                 // Done once ready and caught up with the updates scheduled for the last
@@ -110,38 +110,4 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         }
         Ok(())
     })
-}
-
-/// One robot's progress as a line of text: `rili: 2500/10000 interactions (25%), 9.5 min, about
-/// 28.5 min to go`.
-fn progress_line(m: Method, done: u64, of: u64, elapsed: Duration) -> String {
-    let minutes = elapsed.as_secs_f64() / 60.0;
-    let left = if done == 0 {
-        String::new()
-    } else if done >= of {
-        ", done".to_string()
-    } else {
-        let to_go = minutes * (of - done) as f64 / done as f64;
-        format!(", about {to_go:.1} min to go")
-    };
-    format!(
-        "{m}: {done}/{of} interactions ({}%), {minutes:.1} min{left}",
-        done * 100 / of.max(1)
-    )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_progress_line_says_how_far_and_how_long_to_go() {
-        let line = progress_line(Method::Rili, 2500, 10_000, Duration::from_secs(570));
-        assert_eq!(
-            line,
-            "rili: 2500/10000 interactions (25%), 9.5 min, about 28.5 min to go"
-        );
-        let line = progress_line(Method::Lili, 60, 60, Duration::from_secs(6));
-        assert_eq!(line, "lili: 60/60 interactions (100%), 0.1 min, done");
-    }
 }

@@ -4,15 +4,15 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use crate::rng::SeededRng;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
-use rand::rngs::StdRng;
 
 use crate::agents::checkpoint::{load_memory, save_memory};
 use crate::agents::{Agent, AgentConfig};
 use crate::envs::{EnvConfig, EnvKind};
-use crate::sim::{Method, Row, Simulation};
+use crate::sim::{Method, Simulation, csv_header, write_row};
 
 /// Options of `rili simulate`.
 #[derive(Debug, clap::Args)]
@@ -65,12 +65,8 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         ..EnvConfig::default()
     };
     let mut sim = build(&opts, config)?;
-    let mut header = String::from("interaction,partner,reward");
-    for m in sim.measure_names() {
-        header.push(',');
-        header.push_str(m);
-    }
-    writeln!(csv, "{header}").with_context(|| format!("writing {}", csv_path.display()))?;
+    writeln!(csv, "{}", csv_header(sim.measure_names()))
+        .with_context(|| format!("writing {}", csv_path.display()))?;
 
     // indicatif hides the bar by itself when stderr is not a terminal.
     let bar = ProgressBar::new(opts.interactions).with_style(
@@ -80,7 +76,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         .expect("valid template"),
     );
     bar.set_prefix(format!("{} {}", opts.env, opts.method.name()));
-    let mut rng = StdRng::seed_from_u64(opts.seed);
+    let mut rng = SeededRng::seed_from_u64(opts.seed);
     let summary = sim.run(opts.interactions, &mut rng, |row| {
         write_row(&mut csv, row).with_context(|| format!("writing {}", csv_path.display()))?;
         if row.interaction % 100 == 0 {
@@ -175,12 +171,4 @@ fn create(dir: &Path, file: &Path) -> anyhow::Result<BufWriter<File>> {
     let f = File::create(file)
         .with_context(|| format!("--out {}: cannot write {}", dir.display(), file.display()))?;
     Ok(BufWriter::new(f))
-}
-
-fn write_row(w: &mut impl Write, row: &Row) -> std::io::Result<()> {
-    write!(w, "{},{},{}", row.interaction, row.partner, row.reward)?;
-    for m in &row.measures {
-        write!(w, ",{m}")?;
-    }
-    writeln!(w)
 }

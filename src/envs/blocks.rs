@@ -1,7 +1,7 @@
 //! Blocks (study 2): the robot tries to pick the same block as the person, on a plane.
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
@@ -50,7 +50,7 @@ pub fn farthest(k: usize) -> usize {
 }
 
 /// A simulated person choosing the next block.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum BlockPartner {
     /// Picks the block farthest from the robot's last pick.
     Competitive,
@@ -81,7 +81,7 @@ impl BlockPartner {
     ];
 
     /// Draws one of [`BlockPartner::ALL`] uniformly.
-    pub fn random(rng: &mut StdRng) -> Self {
+    pub fn random(rng: &mut SeededRng) -> Self {
         Self::ALL[rng.random_range(0..Self::ALL.len())].clone()
     }
 
@@ -119,7 +119,12 @@ impl BlockPartner {
     ///
     /// `position` is the partner's own place in its cycle (unused by the others); it advances
     /// even when a noisy partner picks at random, so the cycle goes on underneath the noise.
-    pub fn next_block(&self, position: &mut usize, robot_pick: usize, rng: &mut StdRng) -> usize {
+    pub fn next_block(
+        &self,
+        position: &mut usize,
+        robot_pick: usize,
+        rng: &mut SeededRng,
+    ) -> usize {
         match self {
             Self::Competitive => farthest(robot_pick),
             Self::Collaborative => robot_pick,
@@ -142,8 +147,9 @@ impl BlockPartner {
 }
 
 /// The Blocks environment.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Blocks {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     ego: Ego,
@@ -193,11 +199,13 @@ impl Blocks {
 }
 
 impl Environment for Blocks {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
+    fn reset(&mut self, rng: &mut SeededRng) {
         self.current = rng.random_range(0..self.partners.len());
         self.human_block = rng.random_range(0..N_BLOCKS);
         // Every cycling partner starts as if its last pick were the first block.
@@ -220,7 +228,7 @@ impl Environment for Blocks {
         self.ego.step(action, |s, last| reward(s, h, last, scale))
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         self.ego.assert_finished();
         let robot = pick(&self.ego.state);
         let outcome = Outcome {
@@ -263,7 +271,7 @@ mod tests {
         [0.05, 0.1],
     ];
 
-    fn env_with(partners: Vec<BlockPartner>, human_block: usize) -> (Blocks, StdRng) {
+    fn env_with(partners: Vec<BlockPartner>, human_block: usize) -> (Blocks, SeededRng) {
         let mut env = Blocks::with_partners(
             EnvConfig {
                 p_switch: 0.0,

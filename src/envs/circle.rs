@@ -2,8 +2,8 @@
 
 use std::f32::consts::{PI, TAU};
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
@@ -40,7 +40,7 @@ pub fn reward(p: &[f32], theta: f32, scale: f32) -> f32 {
 }
 
 /// The four dynamics of the Circle partner (θ grows counter-clockwise).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum CircleDynamics {
     /// Outside: θ += π/10; inside: θ −= π/10.
     One,
@@ -57,7 +57,7 @@ impl CircleDynamics {
     pub const ALL: [CircleDynamics; 4] = [Self::One, Self::Two, Self::Three, Self::Four];
 
     /// Draws one uniformly.
-    pub fn random(rng: &mut StdRng) -> Self {
+    pub fn random(rng: &mut SeededRng) -> Self {
         Self::ALL[rng.random_range(0..Self::ALL.len())]
     }
 
@@ -82,8 +82,9 @@ impl CircleDynamics {
 }
 
 /// The Circle environment.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Circle {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     ego: Ego,
@@ -91,6 +92,8 @@ pub struct Circle {
     pub theta: f32,
     /// The partner's current dynamics.
     pub dynamics: CircleDynamics,
+    /// Set by [`Circle::with_dynamics`]: the dynamics for the whole run.
+    fixed: Option<CircleDynamics>,
 }
 
 /// The spec shared by Circle, Circle-N and the out-of-distribution partners.
@@ -115,17 +118,32 @@ impl Circle {
             ego: Ego::new(&HOME, ACTION_BOUND),
             theta: 0.0,
             dynamics: CircleDynamics::One,
+            fixed: None,
+        }
+    }
+
+    /// A Circle environment whose partner keeps `dynamics` for the whole run, whatever
+    /// `config.p_switch` says (random θ resets still happen).
+    pub fn with_dynamics(config: EnvConfig, dynamics: CircleDynamics) -> Self {
+        Self {
+            fixed: Some(dynamics),
+            ..Self::new(config)
         }
     }
 }
 
 impl Environment for Circle {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
-        self.dynamics = CircleDynamics::random(rng);
+    fn reset(&mut self, rng: &mut SeededRng) {
+        self.dynamics = match self.fixed {
+            Some(d) => d,
+            None => CircleDynamics::random(rng),
+        };
         self.theta = rng.random_range(0.0..TAU);
         self.ego.go_home();
     }
@@ -143,13 +161,13 @@ impl Environment for Circle {
         self.ego.step(action, |s, _| reward(s, theta, scale))
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),
             measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
         };
-        if chance(rng, self.config.p_switch) {
+        if chance(rng, self.config.p_switch) && self.fixed.is_none() {
             self.dynamics = CircleDynamics::random(rng);
         }
         if chance(rng, self.config.p_reset) {
@@ -198,6 +216,25 @@ mod tests {
         play_constant(&mut env, &action);
         env.end_interaction(&mut r);
         (1.0, env.theta)
+    }
+
+    #[test]
+    fn a_fixed_dynamics_never_switches() {
+        let mut env = Circle::with_dynamics(
+            EnvConfig {
+                p_switch: 1.0,
+                ..EnvConfig::default()
+            },
+            CircleDynamics::Three,
+        );
+        let mut r = rng(4);
+        env.reset(&mut r);
+        for _ in 0..50 {
+            assert_eq!(env.dynamics, CircleDynamics::Three);
+            play_constant(&mut env, &IN);
+            env.end_interaction(&mut r);
+        }
+        assert_eq!(env.partner(), CircleDynamics::Three.id());
     }
 
     #[test]

@@ -2,23 +2,43 @@
 
 use std::f32::consts::{PI, TAU};
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::circle::{self, ACTION_BOUND, HOME, circle_spec, point, wrap};
 use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
 /// A new partner's fixed step, drawn uniformly in `[-π, π]`.
-pub fn random_step(rng: &mut StdRng) -> f32 {
+pub fn random_step(rng: &mut SeededRng) -> f32 {
     rng.random_range(-PI..=PI)
+}
+
+/// Where Circle-N's partners come from.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Partners {
+    /// A brand-new partner with probability `p_switch` at each boundary (the paper's Circle-N).
+    New,
+    /// `n` partners drawn at the start; at each switch (probability `p_switch`) one of them,
+    /// drawn uniformly, plays next (the bound experiment's training with N partners).
+    Pool(usize),
+    /// The given steps in turn, each for `every` interactions, whatever `p_switch` says.
+    Sequence {
+        /// The partners' steps.
+        steps: Vec<f32>,
+        /// Interactions with each.
+        every: u64,
+    },
+    /// A brand-new partner every `every` interactions, whatever `p_switch` says.
+    Every(u64),
 }
 
 /// The Circle-N environment.
 ///
 /// The partner's "dynamics" is a single number, its step, so there is no enum of dynamics here:
 /// a new partner is a new step and the next value of the counter [`CircleN::partner_id`].
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CircleN {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     ego: Ego,
@@ -26,8 +46,18 @@ pub struct CircleN {
     pub theta: f32,
     /// The current partner's fixed step: θ += step after every interaction.
     pub step: f32,
-    /// How many partners have arrived since [`Environment::reset`] (0 for the first one).
+    /// How many partners have arrived since [`Environment::reset`] (0 for the first one); the
+    /// index of the partner in the pool or the sequence for [`Partners::Pool`] and
+    /// [`Partners::Sequence`].
     pub partner_id: u64,
+    /// Where the partners come from.
+    pub partners: Partners,
+    /// The steps of the partners of a [`Partners::Pool`].
+    pub pool: Vec<f32>,
+    /// The step of every partner that arrived with [`Partners::New`], in order.
+    pub met: Vec<f32>,
+    /// Interactions finished since [`Environment::reset`].
+    played: u64,
 }
 
 impl CircleN {
@@ -40,18 +70,41 @@ impl CircleN {
             theta: 0.0,
             step: 0.0,
             partner_id: 0,
+            partners: Partners::New,
+            pool: Vec::new(),
+            met: Vec::new(),
+            played: 0,
+        }
+    }
+
+    /// A Circle-N environment whose partners come from `partners`.
+    pub fn with_partners(config: EnvConfig, partners: Partners) -> Self {
+        Self {
+            partners,
+            ..Self::new(config)
         }
     }
 }
 
 impl Environment for CircleN {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
-        self.step = random_step(rng);
+    fn reset(&mut self, rng: &mut SeededRng) {
+        self.step = match &self.partners {
+            Partners::New | Partners::Every(_) => random_step(rng),
+            Partners::Pool(n) => {
+                self.pool = (0..*n).map(|_| random_step(rng)).collect();
+                self.pool[0]
+            }
+            Partners::Sequence { steps, .. } => steps[0],
+        };
+        self.met = vec![self.step];
         self.partner_id = 0;
+        self.played = 0;
         self.theta = rng.random_range(0.0..TAU);
         self.ego.go_home();
     }
@@ -70,15 +123,41 @@ impl Environment for CircleN {
             .step(action, |s, _| circle::reward(s, theta, scale))
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),
             measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
         };
-        if chance(rng, self.config.p_switch) {
-            self.step = random_step(rng);
-            self.partner_id += 1;
+        self.played += 1;
+        match &self.partners {
+            Partners::New => {
+                if chance(rng, self.config.p_switch) {
+                    self.step = random_step(rng);
+                    self.partner_id += 1;
+                    self.met.push(self.step);
+                }
+            }
+            Partners::Pool(n) => {
+                if chance(rng, self.config.p_switch) {
+                    let k = rng.random_range(0..*n);
+                    self.step = self.pool[k];
+                    self.partner_id = k as u64;
+                }
+            }
+            Partners::Sequence { steps, every } => {
+                if self.played % every == 0 {
+                    let k = (self.played / every) as usize % steps.len();
+                    self.step = steps[k];
+                    self.partner_id = k as u64;
+                }
+            }
+            Partners::Every(every) => {
+                if self.played % every == 0 {
+                    self.step = random_step(rng);
+                    self.partner_id += 1;
+                }
+            }
         }
         // No random θ reset in Circle-N: the step alone moves the partner.
         self.theta = wrap(self.theta + self.step);
@@ -148,6 +227,82 @@ mod tests {
         );
         assert_eq!(env.partner(), 1);
         assert_ne!(env.step, first);
+    }
+
+    /// Plays `n` interactions standing still; returns the partner and step of each.
+    fn partners_over(env: &mut CircleN, n: usize, r: &mut SeededRng) -> Vec<(u64, f32)> {
+        (0..n)
+            .map(|_| {
+                let now = (env.partner(), env.step);
+                play_constant(env, &[0.0, 0.0]);
+                env.end_interaction(r);
+                now
+            })
+            .collect()
+    }
+
+    #[test]
+    fn new_partners_are_remembered_in_the_order_they_arrived() {
+        let mut env = CircleN::new(EnvConfig {
+            p_switch: 0.3,
+            ..no_switch()
+        });
+        let mut r = rng(8);
+        env.reset(&mut r);
+        let seen = partners_over(&mut env, 200, &mut r);
+        assert_eq!(env.met.len() as u64, env.partner() + 1);
+        for (id, step) in seen {
+            assert_eq!(env.met[id as usize], step);
+        }
+    }
+
+    #[test]
+    fn a_pool_draws_its_partners_once_and_only_they_return() {
+        let mut env = CircleN::with_partners(
+            EnvConfig {
+                p_switch: 0.5,
+                ..no_switch()
+            },
+            Partners::Pool(3),
+        );
+        let mut r = rng(2);
+        env.reset(&mut r);
+        assert_eq!(env.pool.len(), 3);
+        let seen = partners_over(&mut env, 300, &mut r);
+        for k in 0..3u64 {
+            assert!(
+                seen.iter().any(|(id, _)| *id == k),
+                "partner {k} never played"
+            );
+        }
+        assert!(
+            seen.iter()
+                .all(|(id, step)| env.pool[*id as usize] == *step)
+        );
+    }
+
+    #[test]
+    fn a_sequence_plays_each_partner_for_its_share_and_every_brings_new_ones() {
+        let steps = vec![0.1, -0.2, 0.3];
+        let mut env = CircleN::with_partners(
+            EnvConfig::default(),
+            Partners::Sequence {
+                steps: steps.clone(),
+                every: 4,
+            },
+        );
+        let mut r = rng(2);
+        env.reset(&mut r);
+        let seen = partners_over(&mut env, 12, &mut r);
+        let expected: Vec<(u64, f32)> = (0..12).map(|i| ((i / 4) as u64, steps[i / 4])).collect();
+        assert_eq!(seen, expected);
+
+        let mut env = CircleN::with_partners(EnvConfig::default(), Partners::Every(5));
+        env.reset(&mut r);
+        let seen = partners_over(&mut env, 15, &mut r);
+        let ids: Vec<u64> = seen.iter().map(|(id, _)| *id).collect();
+        assert_eq!(ids, [0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2]);
+        assert_ne!(seen[0].1, seen[5].1);
     }
 
     #[test]

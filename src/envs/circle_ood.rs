@@ -2,14 +2,14 @@
 
 use std::f32::consts::{PI, TAU};
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::circle::{self, ACTION_BOUND, HOME, angle_of, circle_spec, point, wrap};
 use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
 /// The four out-of-distribution rules; φ is the angle of the ego's final position.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum OodRule {
     /// If the ego ended closer to the partner than it started, θ += π/3; otherwise unchanged.
     New1,
@@ -26,7 +26,7 @@ impl OodRule {
     pub const ALL: [OodRule; 4] = [Self::New1, Self::New2, Self::New3, Self::New4];
 
     /// Draws one uniformly.
-    pub fn random(rng: &mut StdRng) -> Self {
+    pub fn random(rng: &mut SeededRng) -> Self {
         Self::ALL[rng.random_range(0..Self::ALL.len())]
     }
 
@@ -38,7 +38,7 @@ impl OodRule {
     /// The next hiding angle, given the ego's final position of the interaction.
     ///
     /// Only [`OodRule::New2`] draws from `rng`.
-    pub fn next_theta(self, theta: f32, ego_final: &[f32], rng: &mut StdRng) -> f32 {
+    pub fn next_theta(self, theta: f32, ego_final: &[f32], rng: &mut SeededRng) -> f32 {
         let phi = angle_of(ego_final);
         match self {
             Self::New1 => {
@@ -58,8 +58,9 @@ impl OodRule {
 }
 
 /// Circle with an out-of-distribution partner.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CircleOod {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     ego: Ego,
@@ -95,11 +96,13 @@ impl CircleOod {
 }
 
 impl Environment for CircleOod {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
+    fn reset(&mut self, rng: &mut SeededRng) {
         // Draw even for a fixed rule so that both kinds of run consume the RNG alike.
         let rule = OodRule::random(rng);
         if self.switching {
@@ -123,7 +126,7 @@ impl Environment for CircleOod {
             .step(action, |s, _| circle::reward(s, theta, scale))
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),

@@ -1,7 +1,7 @@
 //! Driving: the ego passes a car that may merge into its path (paper, "Driving").
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::{EnvConfig, EnvSpec, Environment, HORIZON, Outcome, Step, chance, clip};
 
@@ -28,7 +28,7 @@ pub fn nearest_lane(x: f32) -> usize {
 }
 
 /// The five dynamics of the other car, in the paper's order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum DrivingDynamics {
     /// Before the next interaction, merges to the ego's final lateral position.
     One,
@@ -48,7 +48,7 @@ impl DrivingDynamics {
         [Self::One, Self::Two, Self::Three, Self::Four, Self::Five];
 
     /// Draws one uniformly.
-    pub fn random(rng: &mut StdRng) -> Self {
+    pub fn random(rng: &mut SeededRng) -> Self {
         Self::ALL[rng.random_range(0..Self::ALL.len())]
     }
 
@@ -70,8 +70,9 @@ impl DrivingDynamics {
 }
 
 /// The Driving environment: state (x, y), 1-D lateral action.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Driving {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     state: Vec<f32>,
@@ -128,11 +129,13 @@ impl Driving {
 }
 
 impl Environment for Driving {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
+    fn reset(&mut self, rng: &mut SeededRng) {
         self.dynamics = DrivingDynamics::random(rng);
         self.lane = rng.random_range(0..LANES.len());
         self.other_x = LANES[self.lane];
@@ -176,7 +179,7 @@ impl Environment for Driving {
         }
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         assert_eq!(
             self.t, HORIZON,
             "end_interaction called before the last step of the interaction"
@@ -219,7 +222,7 @@ mod tests {
     const EPS: f32 = 1e-5;
 
     /// An environment with the given dynamics and the other car at `other_x`, no switching.
-    fn env_with(dynamics: DrivingDynamics, other_x: f32) -> (Driving, StdRng) {
+    fn env_with(dynamics: DrivingDynamics, other_x: f32) -> (Driving, SeededRng) {
         let mut env = Driving::new(EnvConfig {
             p_switch: 0.0,
             p_reset: 0.0,

@@ -3,8 +3,8 @@
 //! The authors moved a simulated Franka arm by inverse kinematics; here the ego is a kinematic
 //! end-effector point (`ee += clip(action)`), the honest simplification without a physics engine.
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
@@ -16,7 +16,7 @@ pub const ACTION_BOUND: f32 = 0.1;
 pub const GOALS: [[f32; 3]; 3] = [[0.6, 0.3, 0.0], [0.8, 0.0, 0.0], [0.6, -0.3, 0.0]];
 
 /// The four dynamics of the partner (goal indices are taken mod 3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum RobotDynamics {
     /// If the final y is below the goal's y, c += 1, else c −= 1 (moves away from the robot).
     One,
@@ -33,7 +33,7 @@ impl RobotDynamics {
     pub const ALL: [RobotDynamics; 4] = [Self::One, Self::Two, Self::Three, Self::Four];
 
     /// Draws one uniformly.
-    pub fn random(rng: &mut StdRng) -> Self {
+    pub fn random(rng: &mut SeededRng) -> Self {
         Self::ALL[rng.random_range(0..Self::ALL.len())]
     }
 
@@ -66,8 +66,9 @@ impl RobotDynamics {
 }
 
 /// The Robot environment.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Robot {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     ego: Ego,
@@ -99,11 +100,13 @@ impl Robot {
 }
 
 impl Environment for Robot {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
+    fn reset(&mut self, rng: &mut SeededRng) {
         self.dynamics = RobotDynamics::random(rng);
         self.goal = rng.random_range(0..GOALS.len());
         self.ego.go_home();
@@ -127,7 +130,7 @@ impl Environment for Robot {
         })
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),

@@ -2,8 +2,8 @@
 
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
 
+use crate::rng::SeededRng;
 use rand::Rng;
-use rand::rngs::StdRng;
 
 use super::circle::{self, ACTION_BOUND, CircleDynamics, HOME, circle_spec, point, wrap};
 use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
@@ -44,8 +44,9 @@ pub fn upper_half(theta: f32) -> bool {
 }
 
 /// The tag game with a simulated person following one of the Circle dynamics.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Tag {
+    #[serde(skip)]
     spec: EnvSpec,
     config: EnvConfig,
     ego: Ego,
@@ -75,11 +76,13 @@ impl Tag {
 }
 
 impl Environment for Tag {
+    serde_state!();
+
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
-    fn reset(&mut self, rng: &mut StdRng) {
+    fn reset(&mut self, rng: &mut SeededRng) {
         self.dynamics = CircleDynamics::random(rng);
         // The first hiding place is free of the arc limit.
         self.theta = rng.random_range(0.0..TAU);
@@ -100,7 +103,7 @@ impl Environment for Tag {
             .step(action, |s, _| circle::reward(s, theta, scale))
     }
 
-    fn end_interaction(&mut self, rng: &mut StdRng) -> Outcome {
+    fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
         self.ego.assert_finished();
         let d = distance_to(&self.ego.state, self.theta);
         let outcome = Outcome {
@@ -146,7 +149,7 @@ mod tests {
         (wrap(a - b + PI) - PI).abs() < EPS
     }
 
-    fn env_with(dynamics: CircleDynamics, theta: f32) -> (Tag, StdRng) {
+    fn env_with(dynamics: CircleDynamics, theta: f32) -> (Tag, SeededRng) {
         let mut env = Tag::new(EnvConfig {
             p_switch: 0.0,
             p_reset: 0.0,
@@ -159,7 +162,7 @@ mod tests {
         (env, r)
     }
 
-    fn after_one_interaction(env: &mut Tag, r: &mut StdRng, action: [f32; 2]) -> f32 {
+    fn after_one_interaction(env: &mut Tag, r: &mut SeededRng, action: [f32; 2]) -> f32 {
         play_constant(env, &action);
         env.end_interaction(r);
         env.theta

@@ -12,9 +12,9 @@ use std::sync::{Arc, Mutex, RwLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use crate::rng::SeededRng;
 use anyhow::Context;
 use rand::SeedableRng;
-use rand::rngs::StdRng;
 use serde::Serialize;
 
 use crate::agents::checkpoint::{load_memory, save_memory};
@@ -174,7 +174,7 @@ fn target(agent: &Agent) -> u64 {
 
 fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Result<()> {
     let spec = opts.game.env().build(EnvConfig::default()).spec().clone();
-    let mut rng = StdRng::seed_from_u64(
+    let mut rng = SeededRng::seed_from_u64(
         opts.seed ^ (opts.method as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
     );
     // Beside the checkpoint: how many pretraining interactions made this agent.
@@ -286,7 +286,7 @@ fn pretrain(
     opts: &LearnerOptions,
     rx: &Receiver<Msg>,
     shared: &Shared,
-    rng: &mut StdRng,
+    rng: &mut SeededRng,
 ) -> anyhow::Result<Option<Agent>> {
     let n = opts.pretrain_interactions;
     tracing::info!(

@@ -2,8 +2,8 @@
 
 use std::f32::consts::FRAC_PI_2;
 
+use crate::rng::SeededRng;
 use axum::http::HeaderMap;
-use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -476,7 +476,7 @@ async fn make_plan(
         let updates = planner.updates();
         // About 0.1 ms, yet off the async workers: inline measured slower under load (README).
         let plan: Plan = tokio::task::spawn_blocking(move || {
-            let mut rng = StdRng::seed_from_u64(seed);
+            let mut rng = SeededRng::seed_from_u64(seed);
             planner.plan(
                 &history,
                 |s, a| game.transition(s, a),

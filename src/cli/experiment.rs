@@ -1,0 +1,405 @@
+//! `rili experiment`: the paper's simulations as plans of runs, run here or on a Slurm cluster.
+
+use std::collections::HashMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use crate::envs::EnvKind;
+use crate::experiments::plan::{Experiment, Plan, Preset, Sizes};
+use crate::experiments::run::Event;
+use crate::experiments::{self, Selection, slurm};
+use crate::sim::Method;
+
+/// Options of `rili experiment`.
+#[derive(Debug, clap::Args)]
+pub struct Opts {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands of `rili experiment`.
+#[derive(Debug, clap::Subcommand)]
+pub enum Command {
+    /// Each experiment, its runs and its default sizes.
+    List(ListOpts),
+    /// Run every run of a plan that is not finished (continuing stopped ones).
+    Run(RunOpts),
+    /// Aggregate the finished runs of a plan: summary.csv, windows.csv, summary.json, figures.
+    Report(ReportOpts),
+    /// Write a Slurm job array with one task per run of a plan.
+    Slurm(SlurmOpts),
+}
+
+/// The sizes of a plan.
+#[derive(Clone, Debug, clap::Args)]
+pub struct SizeOpts {
+    /// Seeds: runs with seeds 1 to K.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
+    pub seeds: u64,
+    /// Learning interactions of each run (the paper's 30,000).
+    #[arg(long, default_value_t = 30_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub interactions: u64,
+    /// Interactions of each phase after learning: per dynamics, partner or rule (the bound
+    /// experiment: new partners, 10 interactions each).
+    #[arg(long, default_value_t = 1_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub eval_interactions: u64,
+    /// The agents' hyper-parameters.
+    #[arg(long, value_enum, default_value_t = Preset::Paper)]
+    pub preset: Preset,
+}
+
+impl SizeOpts {
+    fn sizes(&self) -> Sizes {
+        Sizes {
+            seeds: self.seeds,
+            interactions: self.interactions,
+            eval_interactions: self.eval_interactions,
+            preset: self.preset,
+        }
+    }
+}
+
+/// Options of `rili experiment list`.
+#[derive(Debug, clap::Args)]
+pub struct ListOpts {
+    /// Show this experiment's runs, numbered as `--task` takes them.
+    #[arg(value_enum)]
+    pub name: Option<Experiment>,
+    /// Sizes of the plan listed.
+    #[command(flatten)]
+    pub sizes: SizeOpts,
+}
+
+/// Options of `rili experiment run`.
+#[derive(Debug, clap::Args)]
+pub struct RunOpts {
+    /// The experiment.
+    #[arg(value_enum)]
+    pub name: Experiment,
+    /// The plan's directory (created if missing; it holds one plan at one set of sizes).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Sizes of the plan.
+    #[command(flatten)]
+    pub sizes: SizeOpts,
+    /// Runs at a time, each on one thread (default: the machine's cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub jobs: Option<u64>,
+    /// Run only the run at this position of the plan (0-based, as `list` numbers them).
+    #[arg(long)]
+    pub task: Option<usize>,
+    /// Interactions between two checkpoints of a learning run.
+    #[arg(long, default_value_t = 1_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub checkpoint_every: u64,
+    /// Only runs in these environments (repeat or separate with commas).
+    #[arg(long = "env", value_enum, value_delimiter = ',')]
+    pub envs: Vec<EnvKind>,
+    /// Only runs of these methods (repeat or separate with commas).
+    #[arg(long = "method", value_enum, value_delimiter = ',')]
+    pub methods: Vec<Method>,
+    /// Only runs with these seeds (repeat or separate with commas).
+    #[arg(long = "seed", value_delimiter = ',')]
+    pub seeds: Vec<u64>,
+}
+
+/// Options of `rili experiment report`.
+#[derive(Debug, clap::Args)]
+pub struct ReportOpts {
+    /// The plan's directory.
+    pub dir: PathBuf,
+}
+
+/// Options of `rili experiment slurm`.
+#[derive(Debug, clap::Args)]
+pub struct SlurmOpts {
+    /// The experiment.
+    #[arg(value_enum)]
+    pub name: Experiment,
+    /// The plan's directory, on a file system the compute nodes share.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Sizes of the plan.
+    #[command(flatten)]
+    pub sizes: SizeOpts,
+    /// Interactions between two checkpoints of a learning run.
+    #[arg(long, default_value_t = 1_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub checkpoint_every: u64,
+    /// Wall-time limit of each task, in Slurm's format (e.g. 04:00:00).
+    #[arg(long)]
+    pub time: Option<String>,
+    /// The Slurm partition to submit to.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// The rili binary the tasks run (default: this one).
+    #[arg(long)]
+    pub binary: Option<PathBuf>,
+}
+
+/// Runs the subcommand.
+pub fn run(opts: Opts) -> anyhow::Result<()> {
+    match opts.command {
+        Command::List(o) => list(o),
+        Command::Run(o) => run_plan(o),
+        Command::Report(o) => {
+            let report = experiments::report::write(&o.dir)?;
+            println!("{}", report.describe(&o.dir));
+            Ok(())
+        }
+        Command::Slurm(o) => write_slurm(o),
+    }
+}
+
+fn list(opts: ListOpts) -> anyhow::Result<()> {
+    let sizes = opts.sizes.sizes();
+    match opts.name {
+        None => {
+            println!(
+                "Default sizes: {} seeds, {} interactions per run, {} per phase after learning.\n",
+                sizes.seeds, sizes.interactions, sizes.eval_interactions
+            );
+            for e in Experiment::ALL {
+                let plan = Plan::new(e, sizes.clone());
+                println!(
+                    "{:<11} {:>3} runs  {}",
+                    e.name(),
+                    plan.runs.len(),
+                    e.about()
+                );
+            }
+            println!("\n`rili experiment list NAME` numbers a plan's runs as --task takes them.");
+        }
+        Some(e) => {
+            let plan = Plan::new(e, sizes);
+            println!("{}: {}", e, e.about());
+            for r in &plan.runs {
+                let after: Vec<&str> = r.segments.iter().map(|s| s.name.as_str()).collect();
+                let after = if after.is_empty() {
+                    String::new()
+                } else {
+                    format!(", then {}", after.join(", "))
+                };
+                println!(
+                    "{:>4}  {:<24} {} interactions, switch {}{after}",
+                    r.index, r.id, r.interactions, r.p_switch
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
+    let plan = Plan::new(opts.name, opts.sizes.sizes());
+    let selection = Selection {
+        task: opts.task,
+        envs: opts.envs,
+        methods: opts.methods,
+        seeds: opts.seeds,
+    };
+    let runs = selection.of(&plan)?;
+    experiments::prepare(&opts.out, &plan)?;
+    let jobs = opts.jobs.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |j| j as usize,
+    );
+    let display = Display::new(
+        &runs
+            .iter()
+            .map(|r| (r.id.clone(), r.total_interactions()))
+            .collect::<Vec<_>>(),
+    );
+    let started = Instant::now();
+    let failed = experiments::execute(
+        &plan,
+        &opts.out,
+        &runs,
+        jobs,
+        opts.checkpoint_every,
+        &|i, e| display.event(i, e),
+    );
+    display.finish();
+    let finished = runs
+        .iter()
+        .filter(|r| experiments::run::is_done(&experiments::run_dir(&opts.out, r)))
+        .count();
+    eprintln!(
+        "rili: {finished} of {} runs finished, {:.1} min",
+        runs.len(),
+        started.elapsed().as_secs_f64() / 60.0
+    );
+    if !failed.is_empty() {
+        for (id, e) in &failed {
+            eprintln!("rili: {id} failed: {e:#}");
+        }
+        bail!("{} of {} runs failed", failed.len(), runs.len());
+    }
+    Ok(())
+}
+
+fn write_slurm(opts: SlurmOpts) -> anyhow::Result<()> {
+    let plan = Plan::new(opts.name, opts.sizes.sizes());
+    experiments::prepare(&opts.out, &plan)?;
+    let dir = absolute(&opts.out)?;
+    std::fs::create_dir_all(dir.join("slurm"))
+        .with_context(|| format!("creating {}", dir.join("slurm").display()))?;
+    let binary = match opts.binary {
+        Some(b) => absolute(&b)?,
+        None => std::env::current_exe().context("finding this binary")?,
+    };
+    let job = slurm::Job {
+        binary: binary.display().to_string(),
+        dir: dir.display().to_string(),
+        checkpoint_every: opts.checkpoint_every,
+        time: opts.time,
+        partition: opts.partition,
+    };
+    let path = dir.join("job.sbatch");
+    std::fs::write(&path, slurm::script(&plan, &job))
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("{}", slurm::submit_line(&path));
+    Ok(())
+}
+
+fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
+    std::path::absolute(p).with_context(|| format!("{}: no absolute path", p.display()))
+}
+
+/// The progress display of a plan: a bar per active run and one for the plan on a terminal,
+/// otherwise a line per run at each tenth and one for the plan at each tenth.
+struct Display {
+    runs: Vec<(String, u64)>,
+    state: Mutex<State>,
+    bars: Option<(MultiProgress, ProgressBar)>,
+    started: Instant,
+    plan_total: u64,
+}
+
+#[derive(Default)]
+struct State {
+    /// Interactions each run has reported.
+    done: HashMap<usize, u64>,
+    /// When each run began in this call, and the interactions it had then.
+    began: HashMap<usize, (Instant, u64)>,
+    bars: HashMap<usize, ProgressBar>,
+    /// Interactions played in this call (skipped and resumed work left out).
+    played: u64,
+    /// Interactions that were done before this call.
+    before: u64,
+    plan_tenth: u64,
+}
+
+impl Display {
+    fn new(runs: &[(String, u64)]) -> Self {
+        let plan_total = runs.iter().map(|r| r.1).sum();
+        let bars =
+            std::io::stderr().is_terminal().then(|| {
+                let multi = MultiProgress::new();
+                let bar = multi.add(ProgressBar::new(plan_total).with_style(
+                ProgressStyle::with_template(
+                    "plan [{elapsed_precise}] {wide_bar} {pos}/{len} interactions, ETA {eta}",
+                )
+                .expect("valid template"),
+            ));
+                (multi, bar)
+            });
+        Self {
+            runs: runs.to_vec(),
+            state: Mutex::new(State::default()),
+            bars,
+            started: Instant::now(),
+            plan_total,
+        }
+    }
+
+    fn event(&self, i: usize, e: Event) {
+        let mut st = self.state.lock().expect("the display never panics");
+        let (id, total) = &self.runs[i];
+        match e {
+            Event::Skipped => {
+                st.before += total;
+                if let Some((_, plan_bar)) = &self.bars {
+                    plan_bar.set_length(self.plan_total - st.before);
+                }
+            }
+            Event::Progress { done, .. } => {
+                let prev = st.done.insert(i, done);
+                if prev.is_none() {
+                    // The first report of a run: what it had done before this call.
+                    st.began.insert(i, (Instant::now(), done));
+                    st.before += done;
+                    if let Some((multi, plan_bar)) = &self.bars {
+                        plan_bar.set_length(self.plan_total - st.before);
+                        let bar = multi.insert_before(
+                            plan_bar,
+                            ProgressBar::new(*total).with_style(
+                                ProgressStyle::with_template(
+                                    "{prefix:24} [{elapsed_precise}] {wide_bar} {pos}/{len}, ETA {eta}",
+                                )
+                                .expect("valid template"),
+                            ),
+                        );
+                        bar.set_prefix(id.clone());
+                        bar.set_position(done);
+                        bar.reset_eta();
+                        st.bars.insert(i, bar);
+                    }
+                    return;
+                }
+                let prev = prev.unwrap_or(0);
+                st.played += done.saturating_sub(prev);
+                if let Some((_, plan_bar)) = &self.bars {
+                    plan_bar.set_position(st.played);
+                    if let Some(bar) = st.bars.get(&i) {
+                        bar.set_position(done);
+                    }
+                } else {
+                    let (began, at_start) = st.began[&i];
+                    if done * 10 / total.max(&1) > prev * 10 / total.max(&1) {
+                        let line = super::progress_line(
+                            id,
+                            done - at_start,
+                            total - at_start,
+                            began.elapsed(),
+                        );
+                        eprintln!("rili: {line}");
+                    }
+                    let left = self.plan_total - st.before;
+                    let tenth = st.played * 10 / left.max(1);
+                    if tenth > st.plan_tenth {
+                        st.plan_tenth = tenth;
+                        let line =
+                            super::progress_line("plan", st.played, left, self.started.elapsed());
+                        eprintln!("rili: {line}");
+                    }
+                }
+            }
+            Event::Finished { elapsed_s } => {
+                if let Some(bar) = st.bars.remove(&i) {
+                    bar.finish_and_clear();
+                }
+                let msg = format!(
+                    "rili: {id} finished ({:.1} min)",
+                    Duration::from_secs_f64(elapsed_s).as_secs_f64() / 60.0
+                );
+                match &self.bars {
+                    Some((multi, _)) => {
+                        let _ = multi.println(msg);
+                    }
+                    None => eprintln!("{msg}"),
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some((_, bar)) = &self.bars {
+            bar.finish_and_clear();
+        }
+    }
+}

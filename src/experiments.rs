@@ -1,0 +1,199 @@
+//! The paper's simulations as plans of runs: `rili experiment list|run|report|slurm`.
+//!
+//! A plan ([`plan::Plan`]) is an experiment's runs at given sizes; its directory holds
+//! `plan.json` and one directory per run under `runs/` ([`run`]). Runs are independent, so a
+//! plan can be run `J` at a time on one machine or one task per run on a cluster ([`slurm`]);
+//! [`report`] aggregates whatever has finished.
+
+pub mod figures;
+pub mod plan;
+pub mod report;
+pub mod run;
+pub mod slurm;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::{Context, bail};
+
+use crate::agents::checkpoint::write_atomic;
+use crate::envs::EnvKind;
+use crate::sim::Method;
+use plan::{Plan, RunSpec};
+
+/// The plan's file in its directory.
+pub const PLAN_FILE: &str = "plan.json";
+
+/// The directory of one run of the plan in `dir`.
+pub fn run_dir(dir: &Path, run: &RunSpec) -> PathBuf {
+    dir.join("runs").join(&run.id)
+}
+
+/// Reads the plan stored in `dir`.
+pub fn load_plan(dir: &Path) -> anyhow::Result<Plan> {
+    let path = dir.join(PLAN_FILE);
+    let text = fs::read_to_string(&path).with_context(|| {
+        format!(
+            "{} holds no plan ({PLAN_FILE} is missing): run `rili experiment run` there first",
+            dir.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not a plan", path.display()))
+}
+
+/// Makes `dir` the home of `plan`: writes `plan.json` if it has none, and refuses a directory
+/// that holds another experiment or other sizes (changing nothing in it).
+pub fn prepare(dir: &Path, plan: &Plan) -> anyhow::Result<()> {
+    if dir.join(PLAN_FILE).exists() {
+        let stored = load_plan(dir)?;
+        if stored.experiment != plan.experiment {
+            bail!(
+                "{} holds the plan of the experiment {}, not {}: choose another --out",
+                dir.display(),
+                stored.experiment,
+                plan.experiment
+            );
+        }
+        if stored.sizes != plan.sizes {
+            bail!(
+                "{} holds {} at other sizes ({}): choose another --out, or give the same sizes",
+                dir.display(),
+                stored.experiment,
+                describe_sizes_difference(&stored, plan)
+            );
+        }
+        if stored != *plan {
+            bail!(
+                "{} holds a plan of {} with other runs (made by another version of rili): choose another --out",
+                dir.display(),
+                stored.experiment
+            );
+        }
+        return Ok(());
+    }
+    fs::create_dir_all(dir)
+        .with_context(|| format!("--out {}: cannot create it", dir.display()))?;
+    // Concurrent tasks of one job array may race here: each writes its own temporary file and
+    // renames it, so the file is always whole, and all of them write the same plan.
+    let tmp = dir.join(format!("{PLAN_FILE}.{}", std::process::id()));
+    write_atomic(&tmp, |w| {
+        serde_json::to_writer_pretty(&mut *w, plan)?;
+        Ok(())
+    })?;
+    fs::rename(&tmp, dir.join(PLAN_FILE))?;
+    Ok(())
+}
+
+fn describe_sizes_difference(stored: &Plan, asked: &Plan) -> String {
+    let (a, b) = (&stored.sizes, &asked.sizes);
+    let mut parts = Vec::new();
+    if a.seeds != b.seeds {
+        parts.push(format!("{} seeds there, {} asked", a.seeds, b.seeds));
+    }
+    if a.interactions != b.interactions {
+        parts.push(format!(
+            "{} interactions there, {} asked",
+            a.interactions, b.interactions
+        ));
+    }
+    if a.eval_interactions != b.eval_interactions {
+        parts.push(format!(
+            "{} evaluation interactions there, {} asked",
+            a.eval_interactions, b.eval_interactions
+        ));
+    }
+    if a.preset != b.preset {
+        parts.push(format!(
+            "preset {} there, {} asked",
+            a.preset.name(),
+            b.preset.name()
+        ));
+    }
+    parts.join("; ")
+}
+
+/// Which runs of a plan to run.
+#[derive(Clone, Debug, Default)]
+pub struct Selection {
+    /// Only the run at this position of the plan (a job array's task).
+    pub task: Option<usize>,
+    /// Only these environments (all when empty).
+    pub envs: Vec<EnvKind>,
+    /// Only these methods (all when empty).
+    pub methods: Vec<Method>,
+    /// Only these seeds (all when empty).
+    pub seeds: Vec<u64>,
+}
+
+impl Selection {
+    /// The runs of `plan` selected, in plan order; an error names a task beyond the plan or a
+    /// filter that selects nothing.
+    pub fn of<'p>(&self, plan: &'p Plan) -> anyhow::Result<Vec<&'p RunSpec>> {
+        if let Some(task) = self.task {
+            let Some(run) = plan.runs.get(task) else {
+                bail!(
+                    "--task {task} is beyond the plan: {} has {} runs, tasks 0 to {}",
+                    plan.experiment,
+                    plan.runs.len(),
+                    plan.runs.len() - 1
+                );
+            };
+            return Ok(vec![run]);
+        }
+        let runs: Vec<&RunSpec> = plan
+            .runs
+            .iter()
+            .filter(|r| self.envs.is_empty() || self.envs.contains(&r.env))
+            .filter(|r| self.methods.is_empty() || self.methods.contains(&r.method))
+            .filter(|r| self.seeds.is_empty() || self.seeds.contains(&r.seed))
+            .collect();
+        if runs.is_empty() {
+            bail!(
+                "no run of {} matches the filters given (see `rili experiment list`)",
+                plan.experiment
+            );
+        }
+        Ok(runs)
+    }
+}
+
+/// Runs `runs` of the plan in `dir`, `jobs` at a time (each on one thread), checkpointing
+/// every `checkpoint_every` interactions. `on` hears each run's events with its position in
+/// `runs`. Returns the runs that failed with their errors; the others go on regardless.
+pub fn execute(
+    plan: &Plan,
+    dir: &Path,
+    runs: &[&RunSpec],
+    jobs: usize,
+    checkpoint_every: u64,
+    on: &(dyn Fn(usize, run::Event) + Sync),
+) -> Vec<(String, anyhow::Error)> {
+    let next = AtomicUsize::new(0);
+    let failed = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, runs.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(spec) = runs.get(i) else { break };
+                    let result = run::run(
+                        spec,
+                        plan.sizes.preset,
+                        &run_dir(dir, spec),
+                        checkpoint_every,
+                        &mut |e| on(i, e),
+                    );
+                    if let Err(e) = result {
+                        failed
+                            .lock()
+                            .expect("no panics hold it")
+                            .push((spec.id.clone(), e));
+                    }
+                }
+            });
+        }
+    });
+    failed.into_inner().expect("no panics hold it")
+}

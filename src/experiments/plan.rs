@@ -1,0 +1,384 @@
+//! The experiments of the paper as plans: which runs, in which order, with which sizes.
+
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::envs::EnvKind;
+use crate::sim::Method;
+
+/// The experiments of the paper's section "Simulations" and its Appendix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Experiment {
+    /// Every method learning from scratch in Circle, Circle-N, Driving and Robot with 1%
+    /// switches; each final Circle model then frozen with each of the four dynamics.
+    Coordinate,
+    /// RILI, SAC and Oracle trained on Circle-N, then frozen with the first five partners met.
+    Remember,
+    /// Every method trained on Circle-N, then learning with each crowd-sourced rule.
+    Ood,
+    /// RILI trained with 10, 20, 30 and 40 Circle-N partners: the PAC-Bayes bound against the
+    /// cost measured with new partners.
+    Bound,
+    /// Every method in Circle with switch probabilities of 1%, 5%, 10% and 20%.
+    Rapid,
+}
+
+impl Experiment {
+    /// Every experiment, in the order of `rili experiment list`.
+    pub const ALL: [Experiment; 5] = [
+        Self::Coordinate,
+        Self::Remember,
+        Self::Ood,
+        Self::Bound,
+        Self::Rapid,
+    ];
+
+    /// The name on the command line and in the files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Coordinate => "coordinate",
+            Self::Remember => "remember",
+            Self::Ood => "ood",
+            Self::Bound => "bound",
+            Self::Rapid => "rapid",
+        }
+    }
+
+    /// One line on what the experiment shows.
+    pub fn about(self) -> &'static str {
+        match self {
+            Self::Coordinate => {
+                "learning from scratch with a changing partner (1% switches); Circle's final models frozen with each dynamics"
+            }
+            Self::Remember => "Circle-N models frozen with the first five partners they met",
+            Self::Ood => "Circle-N models learning with each of the four crowd-sourced rules",
+            Self::Bound => {
+                "RILI trained with N Circle-N partners: PAC-Bayes bound against the cost with new partners"
+            }
+            Self::Rapid => "Circle with partners switching with probability 1%, 5%, 10%, 20%",
+        }
+    }
+
+    /// The methods it compares.
+    pub fn methods(self) -> &'static [Method] {
+        const ALL: &[Method] = &[
+            Method::Rili,
+            Method::Lili,
+            Method::Sili,
+            Method::Sac,
+            Method::Oracle,
+        ];
+        match self {
+            Self::Coordinate | Self::Ood | Self::Rapid => ALL,
+            Self::Remember => &[Method::Rili, Method::Sac, Method::Oracle],
+            Self::Bound => &[Method::Rili],
+        }
+    }
+
+    /// The environments it learns in.
+    pub fn envs(self) -> &'static [EnvKind] {
+        match self {
+            Self::Coordinate => &[
+                EnvKind::Circle,
+                EnvKind::CircleN,
+                EnvKind::Driving,
+                EnvKind::Robot,
+            ],
+            Self::Remember | Self::Ood | Self::Bound => &[EnvKind::CircleN],
+            Self::Rapid => &[EnvKind::Circle],
+        }
+    }
+
+    /// The learning runs' variants: (name, switch probability, partner pool size).
+    fn variants(self) -> Vec<Variant> {
+        let plain = Variant {
+            name: None,
+            p_switch: crate::envs::DEFAULT_P_SWITCH,
+            pool: None,
+        };
+        match self {
+            Self::Coordinate | Self::Remember | Self::Ood => vec![plain],
+            Self::Rapid => [0.01, 0.05, 0.10, 0.20]
+                .into_iter()
+                .map(|p: f64| Variant {
+                    name: Some(format!("p{:02}", (p * 100.0).round() as u32)),
+                    p_switch: p,
+                    pool: None,
+                })
+                .collect(),
+            Self::Bound => [10, 20, 30, 40]
+                .into_iter()
+                .map(|n| Variant {
+                    name: Some(format!("n{n}")),
+                    pool: Some(n),
+                    ..plain.clone()
+                })
+                .collect(),
+        }
+    }
+
+    /// The phases after learning of a run in `env`.
+    fn segments(self, env: EnvKind, pool: Option<usize>, eval: u64) -> Vec<Segment> {
+        match (self, env) {
+            (Self::Coordinate, EnvKind::Circle) => (1..=4)
+                .map(|d| Segment {
+                    name: format!("dynamics-{d}"),
+                    partner: SegmentPartner::CircleDynamics(d),
+                    learn: false,
+                    interactions: eval,
+                })
+                .collect(),
+            (Self::Remember, _) => (1..=5)
+                .map(|k| Segment {
+                    name: format!("partner-{k}"),
+                    partner: SegmentPartner::CircleNMet(k),
+                    learn: false,
+                    interactions: eval,
+                })
+                .collect(),
+            (Self::Ood, _) => (1..=4)
+                .map(|r| Segment {
+                    name: format!("new-{r}"),
+                    partner: SegmentPartner::OodRule(r),
+                    learn: true,
+                    interactions: eval,
+                })
+                .collect(),
+            (Self::Bound, _) => {
+                let n = pool.expect("bound runs have a pool") as u64;
+                vec![
+                    Segment {
+                        name: "train-partners".into(),
+                        partner: SegmentPartner::CircleNPool,
+                        learn: false,
+                        interactions: n * BOUND_PER_PARTNER,
+                    },
+                    Segment {
+                        name: "new-partners".into(),
+                        partner: SegmentPartner::CircleNNew,
+                        learn: false,
+                        interactions: eval * BOUND_PER_PARTNER,
+                    },
+                ]
+            }
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// Interactions with each partner when the bound experiment measures a frozen model's cost.
+pub const BOUND_PER_PARTNER: u64 = 10;
+
+impl fmt::Display for Experiment {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Variant {
+    name: Option<String>,
+    p_switch: f64,
+    pool: Option<usize>,
+}
+
+/// The agents' hyper-parameters a plan runs with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The paper's settings (`spec/agents.md`).
+    Paper,
+}
+
+impl Preset {
+    /// The name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+        }
+    }
+}
+
+/// The sizes a plan is made with; a plan's directory holds one set of sizes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sizes {
+    /// Seeds 1 to `seeds`.
+    pub seeds: u64,
+    /// Learning interactions of each run.
+    pub interactions: u64,
+    /// Interactions of each phase after learning (per partner, rule or dynamics; the bound
+    /// experiment's number of new partners).
+    pub eval_interactions: u64,
+    /// The agents' hyper-parameters.
+    pub preset: Preset,
+}
+
+impl Sizes {
+    /// The paper's sizes: 30,000 interactions, 3 seeds, 1,000 interactions per phase after.
+    pub fn paper() -> Self {
+        Self {
+            seeds: 3,
+            interactions: 30_000,
+            eval_interactions: 1_000,
+            preset: Preset::Paper,
+        }
+    }
+}
+
+/// Who the partner is in a phase after learning.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum SegmentPartner {
+    /// Circle with one dynamics (1 to 4), never switching.
+    CircleDynamics(u8),
+    /// Circle-N with the k-th partner (1-based) the run met while learning.
+    CircleNMet(usize),
+    /// Circle with one crowd-sourced rule (1 to 4).
+    OodRule(u8),
+    /// Circle-N with each partner of the training pool in turn.
+    CircleNPool,
+    /// Circle-N with a new partner every [`BOUND_PER_PARTNER`] interactions.
+    CircleNNew,
+}
+
+/// A phase after a run's learning, starting from its final model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// Name of the phase; its rows go to `segment-<name>.csv`.
+    pub name: String,
+    /// The partner.
+    pub partner: SegmentPartner,
+    /// True when the agent keeps learning (from its final model and memory).
+    pub learn: bool,
+    /// Interactions played.
+    pub interactions: u64,
+}
+
+/// One run of a plan: a method learning in an environment, then its phases after learning.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// Position in the plan (0-based), for `--task`.
+    pub index: usize,
+    /// `<env>-<method>[-<variant>]-s<seed>`, the run's directory under `runs/`.
+    pub id: String,
+    /// The environment learned in.
+    pub env: EnvKind,
+    /// The method.
+    pub method: Method,
+    /// The variant within the experiment (`p05`, `n20`), if it has variants.
+    pub variant: Option<String>,
+    /// Seed of every random draw of the learning phase.
+    pub seed: u64,
+    /// Probability that the partner switches at each boundary.
+    pub p_switch: f64,
+    /// Circle-N only: the number of partners in the training pool (the bound experiment).
+    pub pool: Option<usize>,
+    /// Learning interactions.
+    pub interactions: u64,
+    /// The phases after learning.
+    pub segments: Vec<Segment>,
+}
+
+/// An experiment's runs at given sizes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// The sizes.
+    pub sizes: Sizes,
+    /// Every run, in order.
+    pub runs: Vec<RunSpec>,
+}
+
+impl Plan {
+    /// The plan of `experiment` at `sizes`: for each environment, seed, variant and method,
+    /// in that order, so that a partial sweep has every method of the first seeds.
+    pub fn new(experiment: Experiment, sizes: Sizes) -> Self {
+        let mut runs = Vec::new();
+        for &env in experiment.envs() {
+            for seed in 1..=sizes.seeds {
+                for v in experiment.variants() {
+                    for &method in experiment.methods() {
+                        let mut id = format!("{}-{}", env.name(), method.name());
+                        if let Some(name) = &v.name {
+                            id = format!("{id}-{name}");
+                        }
+                        runs.push(RunSpec {
+                            index: runs.len(),
+                            id: format!("{id}-s{seed}"),
+                            env,
+                            method,
+                            variant: v.name.clone(),
+                            seed,
+                            p_switch: v.p_switch,
+                            pool: v.pool,
+                            interactions: sizes.interactions,
+                            segments: experiment.segments(env, v.pool, sizes.eval_interactions),
+                        });
+                    }
+                }
+            }
+        }
+        Self {
+            experiment,
+            sizes,
+            runs,
+        }
+    }
+
+    /// Learning and later interactions of every run, for progress and estimates.
+    pub fn total_interactions(&self) -> u64 {
+        self.runs.iter().map(RunSpec::total_interactions).sum()
+    }
+}
+
+impl RunSpec {
+    /// Learning interactions plus those of the phases after learning.
+    pub fn total_interactions(&self) -> u64 {
+        self.interactions + self.segments.iter().map(|s| s.interactions).sum::<u64>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coordinate_lists_circle_first_with_every_method_of_a_seed_together() {
+        let plan = Plan::new(Experiment::Coordinate, Sizes::paper());
+        assert_eq!(plan.runs.len(), 4 * 3 * 5);
+        let ids: Vec<&str> = plan.runs.iter().take(6).map(|r| r.id.as_str()).collect();
+        assert_eq!(
+            ids,
+            [
+                "circle-rili-s1",
+                "circle-lili-s1",
+                "circle-sili-s1",
+                "circle-sac-s1",
+                "circle-oracle-s1",
+                "circle-rili-s2"
+            ]
+        );
+        assert!(plan.runs.iter().enumerate().all(|(i, r)| r.index == i));
+        // Circle's runs end with the four frozen dynamics; the others have no later phase.
+        assert_eq!(plan.runs[0].segments.len(), 4);
+        assert!(plan.runs[0].segments.iter().all(|s| !s.learn));
+        assert!(plan.runs[15].segments.is_empty());
+        assert_eq!(plan.runs[15].id, "circle-n-rili-s1");
+    }
+
+    #[test]
+    fn variants_name_their_runs() {
+        let rapid = Plan::new(Experiment::Rapid, Sizes::paper());
+        assert_eq!(rapid.runs[5].id, "circle-rili-p05-s1");
+        assert_eq!(rapid.runs[5].p_switch, 0.05);
+        let bound = Plan::new(Experiment::Bound, Sizes::paper());
+        assert_eq!(bound.runs[1].id, "circle-n-rili-n20-s1");
+        assert_eq!(bound.runs[1].pool, Some(20));
+        assert_eq!(
+            bound.runs[1].segments[0].interactions,
+            20 * BOUND_PER_PARTNER
+        );
+    }
+}

@@ -1,0 +1,393 @@
+//! One run of a plan: its learning phase, checkpointed as it goes, then its phases after
+//! learning, each from the final model.
+//!
+//! A run's directory holds what `rili simulate` writes (`interactions.csv`, `summary.json`,
+//! `agent.ckpt`, `memory.bin`), the final environment (`env.bin`), one `segment-<name>.csv` per
+//! phase after learning, and `done.json` once everything is written. While it learns,
+//! `checkpoint.bin` holds the agent, its replay memory, the environment, the generator and the
+//! rows' length so far; a run stopped at any moment continues from there and writes the same
+//! files, byte for byte, as a run never stopped.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+use anyhow::{Context, bail, ensure};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use super::plan::{Preset, RunSpec, Segment, SegmentPartner};
+use crate::agents::checkpoint::{frame, read_frame, read_memory, write_atomic, write_memory};
+use crate::agents::{Agent, AgentConfig};
+use crate::cli::simulate::{AGENT_FILE, MEMORY_FILE};
+use crate::envs::circle::{Circle, CircleDynamics};
+use crate::envs::circle_n::{CircleN, Partners};
+use crate::envs::circle_ood::{CircleOod, OodRule};
+use crate::envs::{EnvConfig, EnvKind, Environment};
+use crate::rng::{RngState, SeededRng, stream};
+use crate::sim::{Progress, Simulation, csv_header, write_row};
+
+/// The learning phase's rows, as `rili simulate` writes them.
+pub const INTERACTIONS_FILE: &str = "interactions.csv";
+/// The learning phase's summary, as `rili simulate` writes it.
+pub const SUMMARY_FILE: &str = "summary.json";
+/// The checkpoint of a learning phase under way.
+pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+/// The environment at the end of learning (the partners a Circle-N run met).
+pub const ENV_FILE: &str = "env.bin";
+/// The bound experiment's KL term, measured with the training partners.
+pub const KL_FILE: &str = "kl.json";
+/// Written last: the run is finished.
+pub const DONE_FILE: &str = "done.json";
+
+const MAGIC: &[u8] = b"rili-run-checkpoint v1\n";
+
+/// The file of a phase after learning.
+pub fn segment_file(segment: &Segment) -> String {
+    format!("segment-{}.csv", segment.name)
+}
+
+/// What a run reports while it goes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// Interactions played so far out of the run's total (learning and later phases).
+    Progress {
+        /// Interactions played.
+        done: u64,
+        /// Interactions in all.
+        total: u64,
+    },
+    /// The run was finished before and was skipped.
+    Skipped,
+    /// The run is finished.
+    Finished {
+        /// Seconds spent on it in this call.
+        elapsed_s: f64,
+    },
+}
+
+/// What `done.json` says.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct Done {
+    /// The run's id.
+    pub id: String,
+    /// Seconds of learning (over every start of the run).
+    pub learning_s: f64,
+    /// Seconds of the phases after learning.
+    pub segments_s: f64,
+}
+
+/// The state of a learning phase in `checkpoint.bin`, beside the agent and its memory.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    id: String,
+    csv_len: u64,
+    rng: RngState,
+    env: Vec<u8>,
+    progress: Progress,
+}
+
+/// True once the run has written everything.
+pub fn is_done(dir: &Path) -> bool {
+    dir.join(DONE_FILE).exists()
+}
+
+/// Runs `spec` in `dir`, continuing whatever an earlier call left, checkpointing the learning
+/// every `checkpoint_every` interactions; `on` hears of its progress.
+pub fn run(
+    spec: &RunSpec,
+    preset: Preset,
+    dir: &Path,
+    checkpoint_every: u64,
+    on: &mut dyn FnMut(Event),
+) -> anyhow::Result<()> {
+    ensure!(checkpoint_every > 0, "checkpoints need a positive interval");
+    if is_done(dir) {
+        on(Event::Skipped);
+        return Ok(());
+    }
+    fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let started = std::time::Instant::now();
+    let total = spec.total_interactions();
+    if !dir.join(SUMMARY_FILE).exists() {
+        learn(spec, preset, dir, checkpoint_every, &mut |done| {
+            on(Event::Progress { done, total })
+        })?;
+    }
+    let _ = fs::remove_file(dir.join(CHECKPOINT_FILE));
+    let learning_s = read_summary_elapsed(dir)?;
+    let segments_started = std::time::Instant::now();
+    let mut before = spec.interactions;
+    for (k, segment) in spec.segments.iter().enumerate() {
+        if !dir.join(segment_file(segment)).exists() {
+            play_segment(spec, k, segment, dir, &mut |done| {
+                on(Event::Progress {
+                    done: before + done,
+                    total,
+                })
+            })
+            .with_context(|| format!("{}: phase {}", spec.id, segment.name))?;
+        }
+        before += segment.interactions;
+    }
+    let done = Done {
+        id: spec.id.clone(),
+        learning_s,
+        segments_s: segments_started.elapsed().as_secs_f64(),
+    };
+    write_atomic(&dir.join(DONE_FILE), |w| {
+        serde_json::to_writer_pretty(&mut *w, &done)?;
+        Ok(writeln!(w)?)
+    })?;
+    on(Event::Finished {
+        elapsed_s: started.elapsed().as_secs_f64(),
+    });
+    Ok(())
+}
+
+fn read_summary_elapsed(dir: &Path) -> anyhow::Result<f64> {
+    let path = dir.join(SUMMARY_FILE);
+    let text = fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let summary: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    Ok(summary["elapsed_s"].as_f64().unwrap_or(0.0))
+}
+
+/// The agent's hyper-parameters for a run of `preset` with `seed`.
+pub fn agent_config(preset: Preset, seed: u64) -> AgentConfig {
+    match preset {
+        Preset::Paper => AgentConfig::new(),
+    }
+    .with_seed(seed)
+}
+
+/// The environment a run learns in.
+fn learning_env(spec: &RunSpec) -> Box<dyn Environment> {
+    let config = EnvConfig {
+        p_switch: spec.p_switch,
+        ..EnvConfig::default()
+    };
+    match (spec.env, spec.pool) {
+        (EnvKind::CircleN, Some(n)) => Box::new(CircleN::with_partners(config, Partners::Pool(n))),
+        (kind, _) => kind.build(config),
+    }
+}
+
+/// The learning phase: exactly `rili simulate --env E --method M --seed S --switch P
+/// --interactions N --threads 1`, in pieces of `every` interactions with a checkpoint after each.
+fn learn(
+    spec: &RunSpec,
+    preset: Preset,
+    dir: &Path,
+    every: u64,
+    on: &mut dyn FnMut(u64),
+) -> anyhow::Result<()> {
+    let method = spec
+        .method
+        .learner()
+        .with_context(|| format!("{} does not learn", spec.method.name()))?;
+    let env = learning_env(spec);
+    let agent = Agent::new(method, env.spec(), agent_config(preset, spec.seed));
+    let mut sim = Simulation::in_env(env, spec.p_switch, agent, spec.seed);
+    let csv_path = dir.join(INTERACTIONS_FILE);
+    let checkpoint = dir.join(CHECKPOINT_FILE);
+    let (mut rng, mut csv) = if checkpoint.exists() {
+        let (rng, csv_len) = restore(&checkpoint, spec, &mut sim)
+            .with_context(|| format!("resuming from {}", checkpoint.display()))?;
+        let file = OpenOptions::new()
+            .write(true)
+            .open(&csv_path)
+            .with_context(|| format!("opening {}", csv_path.display()))?;
+        let len = file.metadata()?.len();
+        ensure!(
+            len >= csv_len,
+            "{} is shorter than its checkpoint says ({len} < {csv_len} bytes)",
+            csv_path.display()
+        );
+        file.set_len(csv_len)?;
+        let mut w = BufWriter::new(file);
+        std::io::Seek::seek(&mut w, std::io::SeekFrom::End(0))?;
+        (rng, w)
+    } else {
+        let mut rng = SeededRng::seed_from_u64(spec.seed);
+        sim.start(&mut rng);
+        let file =
+            File::create(&csv_path).with_context(|| format!("creating {}", csv_path.display()))?;
+        let mut w = BufWriter::new(file);
+        writeln!(w, "{}", csv_header(sim.measure_names()))?;
+        (rng, w)
+    };
+    on(sim.progress().done);
+    while sim.progress().done < spec.interactions {
+        let done = sim.progress().done;
+        let n = (every - done % every).min(spec.interactions - done);
+        sim.play(n, &mut rng, |row| {
+            write_row(&mut csv, row)?;
+            if row.interaction % 10 == 0 {
+                on(row.interaction);
+            }
+            Ok(())
+        })?;
+        csv.flush()?;
+        csv.get_ref().sync_data()?;
+        let csv_len = csv.get_ref().metadata()?.len();
+        save(&checkpoint, spec, &sim, &rng, csv_len)?;
+    }
+    drop(csv);
+    let agent = sim.agent().expect("experiment runs learn");
+    agent.save(&dir.join(AGENT_FILE))?;
+    crate::agents::checkpoint::save_memory(agent.memory(), &dir.join(MEMORY_FILE))?;
+    let env_state = sim.env().save_state();
+    write_atomic(&dir.join(ENV_FILE), |w| Ok(w.write_all(&env_state)?))?;
+    let summary = sim.summary();
+    write_atomic(&dir.join(SUMMARY_FILE), |w| {
+        w.write_all(serde_json::to_string_pretty(&summary)?.as_bytes())?;
+        Ok(writeln!(w)?)
+    })
+}
+
+fn save(
+    path: &Path,
+    spec: &RunSpec,
+    sim: &Simulation,
+    rng: &SeededRng,
+    csv_len: u64,
+) -> anyhow::Result<()> {
+    let saved = Saved {
+        id: spec.id.clone(),
+        csv_len,
+        rng: RngState::of(rng),
+        env: sim.env().save_state(),
+        progress: sim.progress().clone(),
+    };
+    let agent = sim.agent().expect("experiment runs learn");
+    write_atomic(path, |w| {
+        w.write_all(MAGIC)?;
+        frame(w, &postcard::to_allocvec(&saved)?)?;
+        let mut bytes = Vec::new();
+        agent.write_to(&mut bytes)?;
+        frame(w, &bytes)?;
+        bytes.clear();
+        write_memory(agent.memory(), &mut bytes)?;
+        frame(w, &bytes)?;
+        Ok(())
+    })
+    .with_context(|| format!("writing the checkpoint {}", path.display()))
+}
+
+/// Puts the checkpoint's agent, memory, environment and progress into `sim`; returns the
+/// generator and the length of the rows written when it was taken.
+fn restore(path: &Path, spec: &RunSpec, sim: &mut Simulation) -> anyhow::Result<(SeededRng, u64)> {
+    let mut r = BufReader::new(File::open(path)?);
+    let mut magic = vec![0u8; MAGIC.len()];
+    r.read_exact(&mut magic)?;
+    ensure!(magic == MAGIC, "not a rili run checkpoint");
+    let saved: Saved = postcard::from_bytes(&read_frame(&mut r)?)?;
+    if saved.id != spec.id {
+        bail!("it belongs to the run {}, not {}", saved.id, spec.id);
+    }
+    let method = spec.method.learner().expect("experiment runs learn");
+    let spec_env = sim.env().spec().clone();
+    let mut agent = Agent::read_from(&mut read_frame(&mut r)?.as_slice(), method, &spec_env)?;
+    agent.set_memory(read_memory(&mut read_frame(&mut r)?.as_slice())?);
+    *sim.agent_mut().expect("experiment runs learn") = agent;
+    sim.env_mut()
+        .load_state(&saved.env)
+        .context("the environment's state does not fit")?;
+    sim.set_progress(saved.progress);
+    Ok((saved.rng.restore(), saved.csv_len))
+}
+
+/// The environment of a phase after learning, from the environment learning ended with.
+fn segment_env(partner: &SegmentPartner, dir: &Path) -> anyhow::Result<Box<dyn Environment>> {
+    let fixed = EnvConfig {
+        p_switch: 0.0,
+        ..EnvConfig::default()
+    };
+    let learned = || -> anyhow::Result<CircleN> {
+        let path = dir.join(ENV_FILE);
+        let bytes = fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let mut env = CircleN::new(EnvConfig::default());
+        env.load_state(&bytes)
+            .with_context(|| format!("{} is not a Circle-N state", path.display()))?;
+        Ok(env)
+    };
+    Ok(match partner {
+        SegmentPartner::CircleDynamics(d) => {
+            let dynamics = CircleDynamics::ALL[*d as usize - 1];
+            Box::new(Circle::with_dynamics(fixed, dynamics))
+        }
+        SegmentPartner::OodRule(r) => {
+            Box::new(CircleOod::with_rule(fixed, OodRule::ALL[*r as usize - 1]))
+        }
+        SegmentPartner::CircleNMet(k) => {
+            let env = learned()?;
+            let Some(step) = env.met.get(k - 1) else {
+                bail!(
+                    "the run met {} partners while learning, not {k}",
+                    env.met.len()
+                );
+            };
+            Box::new(CircleN::with_partners(
+                fixed,
+                Partners::Sequence {
+                    steps: vec![*step],
+                    every: u64::MAX,
+                },
+            ))
+        }
+        SegmentPartner::CircleNPool => {
+            let env = learned()?;
+            Box::new(CircleN::with_partners(
+                fixed,
+                Partners::Sequence {
+                    steps: env.pool,
+                    every: super::plan::BOUND_PER_PARTNER,
+                },
+            ))
+        }
+        SegmentPartner::CircleNNew => Box::new(CircleN::with_partners(
+            fixed,
+            Partners::Every(super::plan::BOUND_PER_PARTNER),
+        )),
+    })
+}
+
+/// Plays phase `k` after learning from the final model and writes its rows at once.
+fn play_segment(
+    spec: &RunSpec,
+    k: usize,
+    segment: &Segment,
+    dir: &Path,
+    on: &mut dyn FnMut(u64),
+) -> anyhow::Result<()> {
+    let method = spec.method.learner().expect("experiment runs learn");
+    let env = segment_env(&segment.partner, dir)?;
+    // The agent was built for the environment it learned in (the same sizes as this one).
+    let learned = learning_env(spec).spec().clone();
+    let mut agent = Agent::load(&dir.join(AGENT_FILE), method, &learned)?;
+    if segment.learn {
+        agent.set_memory(crate::agents::checkpoint::load_memory(
+            &dir.join(MEMORY_FILE),
+        )?);
+    }
+    let mut sim = Simulation::in_env(env, 0.0, agent, spec.seed);
+    sim.set_learning(segment.learn);
+    // The new partner's interactions form a stream of their own in the replay memory.
+    sim.set_stream(1);
+    let mut rng = stream(spec.seed, k as u64 + 1);
+    sim.start(&mut rng);
+    let mut rows = Vec::new();
+    writeln!(rows, "{}", csv_header(sim.measure_names()))?;
+    sim.play(segment.interactions, &mut rng, |row| {
+        write_row(&mut rows, row)?;
+        if row.interaction % 10 == 0 {
+            on(row.interaction);
+        }
+        Ok(())
+    })?;
+    write_atomic(
+        &dir.join(segment_file(segment)),
+        |w| Ok(w.write_all(&rows)?),
+    )
+}
