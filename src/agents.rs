@@ -13,6 +13,7 @@ pub mod lili;
 pub mod memory;
 pub mod nets;
 pub mod planner;
+pub mod preset;
 pub mod rili;
 pub mod sac;
 mod split;
@@ -24,6 +25,7 @@ use burn::config::Config;
 pub use agent::{Agent, Losses, Mode, Plan};
 pub use memory::{Interaction, Memory};
 pub use planner::Planner;
+pub use preset::Preset;
 
 /// The learning methods.
 #[derive(
@@ -110,6 +112,28 @@ pub struct AgentConfig {
     /// SILI: scale w of the stability term (the task's reward scale, so both are of one order).
     #[config(default = 100.0)]
     pub sili_scale: f64,
+    /// Factor on the rewards of τ where they enter the representation's encoders (1: raw, as
+    /// the paper; 0.01 brings the −100-per-unit rewards to the states' order). The decoders
+    /// still reconstruct the raw rewards.
+    #[config(default = 1.0)]
+    pub rep_reward_scale: f64,
+    /// Factor on the rewards SAC learns from (1: raw, as the paper).
+    #[config(default = 1.0)]
+    pub sac_reward_scale: f64,
+    /// Layer normalisation after each hidden layer of the critics (before the ReLU).
+    #[config(default = false)]
+    pub critic_layer_norm: bool,
+    /// Learn the entropy weight α (Haarnoja et al., 2018b) towards `target_entropy`, starting
+    /// from `alpha`, instead of keeping it fixed.
+    #[config(default = false)]
+    pub auto_alpha: bool,
+    /// The target entropy of automatic α; `None`: minus the action's size.
+    #[config(default = "None")]
+    pub target_entropy: Option<f64>,
+    /// Critic steps per update (1 as the paper; more critic steps on fresh batches per actor
+    /// step raise the update-to-data ratio of the critics).
+    #[config(default = 1)]
+    pub critic_updates: usize,
     /// Seed of the initial weights.
     #[config(default = 0)]
     pub seed: u64,

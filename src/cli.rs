@@ -71,20 +71,23 @@ pub fn probability(s: &str) -> Result<f64, String> {
 }
 
 /// Progress of long work as a line of text for logs: `rili: 2500/10000 interactions (25%), 9.5
-/// min, about 28.5 min to go`.
+/// min, about 28.5 min to go`. `resumed_at` is what was done before this start (0 for new
+/// work): the minutes and the estimate count only what this start has done.
 pub fn progress_line(
     label: impl std::fmt::Display,
     done: u64,
     of: u64,
+    resumed_at: u64,
     elapsed: std::time::Duration,
 ) -> String {
     let minutes = elapsed.as_secs_f64() / 60.0;
-    let left = if done == 0 {
-        String::new()
-    } else if done >= of {
+    let here = done.saturating_sub(resumed_at);
+    let left = if done >= of {
         ", done".to_string()
+    } else if here == 0 {
+        String::new()
     } else {
-        let to_go = minutes * (of - done) as f64 / done as f64;
+        let to_go = minutes * (of - done) as f64 / here as f64;
         format!(", about {to_go:.1} min to go")
     };
     format!(
@@ -110,12 +113,18 @@ mod tests {
 
     #[test]
     fn a_progress_line_says_how_far_and_how_long_to_go() {
-        let line = progress_line("rili", 2500, 10_000, Duration::from_secs(570));
+        let line = progress_line("rili", 2500, 10_000, 0, Duration::from_secs(570));
         assert_eq!(
             line,
             "rili: 2500/10000 interactions (25%), 9.5 min, about 28.5 min to go"
         );
-        let line = progress_line("lili", 60, 60, Duration::from_secs(6));
+        let line = progress_line("lili", 60, 60, 0, Duration::from_secs(6));
         assert_eq!(line, "lili: 60/60 interactions (100%), 0.1 min, done");
+        // Resumed at 2000: 500 done in 9.5 minutes, 7500 to go.
+        let line = progress_line("rili", 2500, 10_000, 2000, Duration::from_secs(570));
+        assert_eq!(
+            line,
+            "rili: 2500/10000 interactions (25%), 9.5 min, about 142.5 min to go"
+        );
     }
 }

@@ -7,6 +7,7 @@ pub mod cli;
 pub mod db;
 pub mod envs;
 pub mod experiments;
+pub mod plot;
 pub mod rng;
 pub mod sim;
 pub mod stats;

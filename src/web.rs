@@ -38,6 +38,8 @@ pub struct WebConfig {
     pub max_step: f32,
     /// Seed mixed into every plan's random draws.
     pub seed: u64,
+    /// Lockstep learning: a robot plans only after every update its schedule asks for.
+    pub lockstep: bool,
 }
 
 /// The two shared robots of one study.
@@ -138,6 +140,28 @@ impl ParticipantCache {
     }
 }
 
+/// The Content-Security-Policy of every response: the app's own scripts, styles and requests
+/// only, no plugins, and no framing by any page.
+pub const CONTENT_SECURITY_POLICY: &str = "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
+
+/// The security headers set on every response: (name, value).
+pub const SECURITY_HEADERS: [(&str, &str); 4] = [
+    ("content-security-policy", CONTENT_SECURITY_POLICY),
+    ("x-frame-options", "DENY"),
+    ("x-content-type-options", "nosniff"),
+    ("referrer-policy", "no-referrer"),
+];
+
+fn security_header(
+    i: usize,
+) -> tower_http::set_header::SetResponseHeaderLayer<axum::http::HeaderValue> {
+    let (name, value) = SECURITY_HEADERS[i];
+    tower_http::set_header::SetResponseHeaderLayer::overriding(
+        axum::http::HeaderName::from_static(name),
+        axum::http::HeaderValue::from_static(value),
+    )
+}
+
 /// The router with every route and the middleware.
 pub fn app(state: AppState) -> Router {
     Router::new()
@@ -192,6 +216,12 @@ pub fn app(state: AppState) -> Router {
         .fallback(api::not_found)
         .layer((
             TraceLayer::new_for_http(),
+            (
+                security_header(0),
+                security_header(1),
+                security_header(2),
+                security_header(3),
+            ),
             TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, Duration::from_secs(30)),
             DefaultBodyLimit::max(BODY_LIMIT),
             CatchPanicLayer::new(),

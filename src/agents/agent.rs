@@ -103,6 +103,10 @@ impl Agent {
             gamma: config.gamma as f32,
             tau: config.tau,
             alpha: config.alpha as f32,
+            critic_layer_norm: config.critic_layer_norm,
+            target_entropy: config
+                .auto_alpha
+                .then(|| config.target_entropy.unwrap_or(-(spec.action_dim as f64)) as f32),
         };
         let sac = Sac::new(
             s + latent_dim + oracle_dim,
@@ -224,6 +228,7 @@ impl Agent {
             actor: self.sac.actor.valid(),
             plain: Default::default(),
             rep,
+            rep_reward_scale: self.config.rep_reward_scale as f32,
             device: self.device.clone().inner(),
         }
     }
@@ -282,17 +287,44 @@ impl Agent {
         }
         flush_subnormals();
         let windows = self.memory.sample(self.config.batch_windows, rng);
+        let scale = self.config.rep_reward_scale as f32;
+        let representation = match &mut self.rep {
+            Representation::Rili(r) => {
+                Some(r.update(&window_batch(&windows, scale), rng, &self.device))
+            }
+            Representation::Lili(l) => Some(l.update(&pair_batch(&windows, scale), &self.device)),
+            Representation::None => None,
+        };
+        let latents = self.latents(&windows, rng);
+        let transitions = self.transitions(&windows, &latents);
+        let sac = self.sac.update(&transitions, rng);
+        for _ in 1..self.config.critic_updates {
+            let windows = self.memory.sample(self.config.batch_windows, rng);
+            let latents = self.latents(&windows, rng);
+            let transitions = self.transitions(&windows, &latents);
+            self.sac.critic_update(&transitions, rng);
+        }
+        self.updates += 1;
+        Some(Losses {
+            representation,
+            sac,
+        })
+    }
+
+    /// The latents of SAC's batch from the current representation: each window's last
+    /// interaction's (rows `0..b`), then the next interaction's (rows `b..2b`); empty for SAC
+    /// and Oracle.
+    fn latents(&self, windows: &[Vec<&Interaction>], rng: &mut SeededRng) -> Vec<f32> {
         let b = windows.len();
         let inner = self.device.clone().inner();
-        let (representation, latents) = match &mut self.rep {
+        let scale = self.config.rep_reward_scale as f32;
+        match &self.rep {
             Representation::Rili(r) => {
-                let batch = window_batch(&windows);
-                let loss = r.update(&batch, rng, &self.device);
-                // Latents with the updated networks: interaction 5's from τ1..τ4, the next
-                // interaction's from τ2..τ5.
+                // Interaction 5's latent from τ1..τ4, the next interaction's from τ2..τ5.
+                let taus = window_batch(windows, scale).taus;
                 let nets = r.nets.valid();
-                let tau_dim = batch.taus.len() / (b * rili::WINDOW);
-                let z = nets.strategies(matrix(batch.taus, b * rili::WINDOW, tau_dim, &inner));
+                let tau_dim = taus.len() / (b * rili::WINDOW);
+                let z = nets.strategies(matrix(taus, b * rili::WINDOW, tau_dim, &inner));
                 let zd = z.dims()[1];
                 let z = z.reshape([b, rili::WINDOW, zd]);
                 let both = Tensor::cat(
@@ -302,28 +334,46 @@ impl Agent {
                     ],
                     0,
                 );
-                (Some(loss), values(nets.latents(both, rng)))
+                values(nets.latents(both, rng))
             }
             Representation::Lili(l) => {
-                let batch = pair_batch(&windows);
-                let loss = l.update(&batch, &self.device);
-                let mut taus = batch.taus;
-                for w in &windows {
-                    w[1].tau_into(&mut taus);
+                let mut taus = pair_batch(windows, scale).taus;
+                for w in windows {
+                    w[1].tau_into(&mut taus, scale);
                 }
                 let tau_dim = taus.len() / (2 * b);
-                let z = l.nets.valid().encode(matrix(taus, 2 * b, tau_dim, &inner));
-                (Some(loss), values(z))
+                values(l.nets.valid().encode(matrix(taus, 2 * b, tau_dim, &inner)))
             }
-            Representation::None => (None, Vec::new()),
+            Representation::None => Vec::new(),
+        }
+    }
+
+    /// RILI: the mean KL divergence of the dynamics posterior to its prior N(0, I) (summed over
+    /// its dimensions) over `windows` windows drawn from the replay memory: the KL term of the
+    /// PAC-Bayes bound, measured with the partners the agent learned with. `None` for the other
+    /// methods or an empty memory.
+    pub fn dynamics_kl(&self, windows: usize, rng: &mut SeededRng) -> Option<f64> {
+        let Representation::Rili(r) = &self.rep else {
+            return None;
         };
-        let transitions = self.transitions(&windows, &latents);
-        let sac = self.sac.update(&transitions, rng);
-        self.updates += 1;
-        Some(Losses {
-            representation,
-            sac,
-        })
+        let windows = self.memory.sample(windows, rng);
+        if windows.is_empty() {
+            return None;
+        }
+        let inner = self.device.clone().inner();
+        let mut taus = Vec::new();
+        for w in &windows {
+            for i in &w[..rili::HISTORY] {
+                i.tau_into(&mut taus, self.config.rep_reward_scale as f32);
+            }
+        }
+        let m = windows.len();
+        let tau_dim = taus.len() / (m * rili::HISTORY);
+        let nets = r.nets.valid();
+        let z = nets.strategies(matrix(taus, m * rili::HISTORY, tau_dim, &inner));
+        let zd = z.dims()[1];
+        let kl = values(nets.dynamics_kl(z.reshape([m, rili::HISTORY, zd])));
+        Some(kl.iter().map(|x| *x as f64).sum::<f64>() / m as f64)
     }
 
     /// SAC's batch: every step of each window's last interaction. `latents` holds the current
@@ -387,7 +437,7 @@ impl Agent {
                         r = (1.0 - beta) * r - beta * self.config.sili_scale as f32 * change;
                     }
                 }
-                t.rewards.push(r);
+                t.rewards.push(r * self.config.sac_reward_scale as f32);
             }
         }
         t
@@ -402,7 +452,7 @@ fn latent_dim(method: Method, config: &AgentConfig) -> usize {
     }
 }
 
-pub(super) fn window_batch(windows: &[Vec<&Interaction>]) -> WindowBatch {
+pub(super) fn window_batch(windows: &[Vec<&Interaction>], reward_scale: f32) -> WindowBatch {
     let mut batch = WindowBatch {
         b: windows.len(),
         taus: Vec::new(),
@@ -410,14 +460,14 @@ pub(super) fn window_batch(windows: &[Vec<&Interaction>]) -> WindowBatch {
         rewards: Vec::new(),
     };
     for i in windows.iter().flatten() {
-        i.tau_into(&mut batch.taus);
+        i.tau_into(&mut batch.taus, reward_scale);
         batch.states.extend_from_slice(&i.states);
         batch.rewards.extend_from_slice(&i.rewards);
     }
     batch
 }
 
-fn pair_batch(windows: &[Vec<&Interaction>]) -> PairBatch {
+fn pair_batch(windows: &[Vec<&Interaction>], reward_scale: f32) -> PairBatch {
     let mut batch = PairBatch {
         b: windows.len(),
         taus: Vec::new(),
@@ -425,7 +475,7 @@ fn pair_batch(windows: &[Vec<&Interaction>]) -> PairBatch {
         rewards: Vec::new(),
     };
     for w in windows {
-        w[0].tau_into(&mut batch.taus);
+        w[0].tau_into(&mut batch.taus, reward_scale);
         batch.states.extend_from_slice(&w[1].states);
         batch.rewards.extend_from_slice(&w[1].rewards);
     }

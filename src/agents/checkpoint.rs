@@ -2,8 +2,9 @@
 //! in one file, written atomically (a temporary file, then a rename).
 //!
 //! Layout: the magic line, then frames of `u64` little-endian length + bytes: a JSON header,
-//! then burnpack records (actor, critics, target critics, their two Adam states, and for RILI,
-//! LILI and SILI the representation networks and their Adam state).
+//! then burnpack records (actor, critics, target critics, their two Adam states, for RILI,
+//! LILI and SILI the representation networks and their Adam state, and with a learned α its
+//! logarithm and Adam state).
 
 use std::fs::{self, File};
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -37,6 +38,30 @@ pub struct Header {
     pub interactions_seen: u64,
     /// The hyper-parameters.
     pub config: AgentConfig,
+}
+
+/// A header as [`Agent::write_to`] writes it; hyper-parameters added since the checkpoint was
+/// written take their defaults (the paper's values), as they were then.
+pub fn parse_header(bytes: &[u8]) -> anyhow::Result<Header> {
+    #[derive(Deserialize)]
+    struct Stored {
+        method: Method,
+        env: String,
+        updates: u64,
+        interactions_seen: u64,
+        config: serde_json::Map<String, serde_json::Value>,
+    }
+    let s: Stored = serde_json::from_slice(bytes).context("the checkpoint header is not valid")?;
+    let config = AgentConfig::new()
+        .with_overrides(&s.config)
+        .map_err(|e| anyhow::anyhow!("the checkpoint header is not valid: {e}"))?;
+    Ok(Header {
+        method: s.method,
+        env: s.env,
+        updates: s.updates,
+        interactions_seen: s.interactions_seen,
+        config,
+    })
 }
 
 fn bytes_of(r: Result<Bytes, burn::store::RecordError>) -> anyhow::Result<Vec<u8>> {
@@ -130,6 +155,10 @@ impl Agent {
             }
             Representation::None => {}
         }
+        if let Some((log_alpha, opt)) = &self.sac.log_alpha {
+            frames.push(record(log_alpha)?);
+            frames.push(bytes_of(opt.into_bytes())?);
+        }
         w.write_all(MAGIC)?;
         for f in &frames {
             frame(w, f)?;
@@ -140,8 +169,7 @@ impl Agent {
     /// Reads only the header of a checkpoint.
     pub fn read_header(path: &Path) -> anyhow::Result<Header> {
         let mut r = open(path)?;
-        let header = read_frame(&mut r)?;
-        serde_json::from_slice(&header).context("the checkpoint header is not valid")
+        parse_header(&read_frame(&mut r)?)
     }
 
     /// Loads an agent saved by [`Agent::save`], refusing one of another method or environment.
@@ -149,7 +177,7 @@ impl Agent {
         let file = File::open(path)
             .with_context(|| format!("opening the checkpoint {}", path.display()))?;
         Self::read_from(&mut BufReader::new(file), method, spec)
-            .with_context(|| format!("loading the checkpoint {}", path.display()))
+            .map_err(|e| anyhow::anyhow!("{}: {e:#}", path.display()))
     }
 
     /// Reads an agent written by [`Agent::write_to`], refusing one of another method or
@@ -160,8 +188,7 @@ impl Agent {
             .ok()
             .filter(|_| magic == MAGIC)
             .context("not a rili checkpoint")?;
-        let header: Header = serde_json::from_slice(&read_frame(r)?)
-            .context("the checkpoint header is not valid")?;
+        let header = parse_header(&read_frame(r)?)?;
         if header.method != method || header.env != spec.name {
             bail!(
                 "it holds a {} agent for {}, not a {} agent for {}",
@@ -190,6 +217,10 @@ impl Agent {
                 x.opt = optimizer(read_frame(r)?)?;
             }
             Representation::None => {}
+        }
+        if let Some((log_alpha, opt)) = &mut agent.sac.log_alpha {
+            *log_alpha = load_module(log_alpha.clone(), read_frame(r)?)?;
+            *opt = optimizer(read_frame(r)?)?;
         }
         Ok(agent)
     }

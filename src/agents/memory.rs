@@ -35,12 +35,13 @@ impl Interaction {
         self.rewards.is_empty()
     }
 
-    /// The experience τ flattened as `[s_1, r_1, s_2, r_2, …, s_H, r_H]`.
-    pub fn tau_into(&self, out: &mut Vec<f32>) {
+    /// The experience τ flattened as `[s_1, r_1, s_2, r_2, …, s_H, r_H]`, each reward multiplied
+    /// by `reward_scale` (1 for the raw rewards).
+    pub fn tau_into(&self, out: &mut Vec<f32>, reward_scale: f32) {
         let s = self.states.len() / self.len();
         for (state, r) in self.states.chunks_exact(s).zip(&self.rewards) {
             out.extend_from_slice(state);
-            out.push(*r);
+            out.push(r * reward_scale);
         }
     }
 }
@@ -197,7 +198,7 @@ mod tests {
             next_oracle: Vec::new(),
         };
         let mut tau = Vec::new();
-        i.tau_into(&mut tau);
+        i.tau_into(&mut tau, 1.0);
         assert_eq!(tau, vec![1.0, 2.0, -5.0, 3.0, 4.0, -6.0]);
     }
 

@@ -2,7 +2,7 @@
 
 use crate::rng::SeededRng;
 use burn::module::{Module, Param};
-use burn::nn::Linear;
+use burn::nn::{LayerNorm, LayerNormConfig, Linear};
 use burn::prelude::*;
 use rand::Rng;
 
@@ -32,10 +32,13 @@ pub enum Activation {
     Relu,
 }
 
-/// A fully connected network: `d_in → hidden → … → d_out`, linear output.
+/// A fully connected network: `d_in → hidden → … → d_out`, linear output; optionally a layer
+/// normalisation after each hidden layer, before its activation.
 #[derive(Module, Debug)]
 pub struct Mlp {
     layers: Vec<Linear>,
+    /// One per hidden layer with [`Mlp::with_layer_norm`], none otherwise.
+    norms: Vec<LayerNorm>,
     #[module(skip)]
     activation: Activation,
 }
@@ -58,7 +61,22 @@ impl Mlp {
             .windows(2)
             .map(|w| xavier_linear(w[0], w[1], rng, device))
             .collect();
-        Self { layers, activation }
+        Self {
+            layers,
+            norms: Vec::new(),
+            activation,
+        }
+    }
+
+    /// The same network with a layer normalisation (unit gain, zero bias to start) after each
+    /// hidden layer, before the activation.
+    pub fn with_layer_norm(mut self, device: &Device) -> Self {
+        let hidden = &self.layers[..self.layers.len() - 1];
+        self.norms = hidden
+            .iter()
+            .map(|l| LayerNormConfig::new(l.weight.val().dims()[1]).init(device))
+            .collect();
+        self
     }
 
     /// `[batch, d_in] -> [batch, d_out]`
@@ -66,7 +84,12 @@ impl Mlp {
         let last = self.layers.len() - 1;
         let mut x = x;
         for (i, layer) in self.layers.iter().enumerate() {
-            x = dense_layer(layer, x, (i < last).then_some(self.activation));
+            x = match self.norms.get(i) {
+                Some(norm) if i < last => {
+                    activate(norm.forward(dense_layer(layer, x, None)), self.activation)
+                }
+                _ => dense_layer(layer, x, (i < last).then_some(self.activation)),
+            };
         }
         x
     }
@@ -99,15 +122,26 @@ fn dense_layer(layer: &Linear, x: Tensor<2>, act: Option<Activation>) -> Tensor<
     }
     let y = layer.forward(x);
     match act {
-        Some(Activation::Tanh) => fast_tanh(y),
-        Some(Activation::Relu) => burn::tensor::activation::relu(y),
+        Some(a) => activate(y, a),
         None => y,
     }
 }
 
+fn activate(y: Tensor<2>, act: Activation) -> Tensor<2> {
+    match act {
+        Activation::Tanh => fast_tanh(y),
+        Activation::Relu => burn::tensor::activation::relu(y),
+    }
+}
+
 impl Mlp {
-    /// The weights as plain arrays, for [`PlainMlp::forward`].
+    /// The weights as plain arrays, for [`PlainMlp::forward`] (networks without layer
+    /// normalisation: the actor's).
     pub fn plain(&self) -> PlainMlp {
+        assert!(
+            self.norms.is_empty(),
+            "plain networks have no layer normalisation"
+        );
         let layers = self
             .layers
             .iter()

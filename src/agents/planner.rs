@@ -35,6 +35,8 @@ pub struct Planner {
     /// The actor as plain arrays, made on the first [`Planner::plan`].
     pub(super) plain: OnceLock<PlainActor>,
     pub(super) rep: PlannerRep,
+    /// The factor on τ's rewards where they enter the encoders (`AgentConfig::rep_reward_scale`).
+    pub(super) rep_reward_scale: f32,
     pub(super) device: Device,
 }
 
@@ -72,7 +74,7 @@ impl Planner {
         }
         let mut taus = Vec::new();
         for i in &history[history.len() - k..] {
-            i.tau_into(&mut taus);
+            i.tau_into(&mut taus, self.rep_reward_scale);
         }
         let tau_dim = taus.len() / k;
         let taus = matrix(taus, k, tau_dim, &self.device);

@@ -117,6 +117,17 @@ impl RiliNets {
         Tensor::cat(vec![zhat, sigma, p], 1)
     }
 
+    /// The KL divergence of the dynamics posterior N(μ_p, σ_p²) to the prior N(0, I), summed over
+    /// its dimensions, for windows of four strategies: `[m, 4, Z] -> [m, 1]`.
+    pub fn dynamics_kl(&self, z: Tensor<3>) -> Tensor<2> {
+        let [m, k, zd] = z.dims();
+        let (mp, lvp) = gaussian(self.enc_p.forward(z.reshape([m, k * zd])), self.p);
+        (lvp.clone().exp() + mp.powi_scalar(2) - lvp)
+            .sub_scalar(1.0)
+            .sum_dim(1)
+            .mul_scalar(0.5)
+    }
+
     /// The three-part loss of the spec on a batch of windows.
     pub fn loss(&self, batch: &WindowBatch, rng: &mut SeededRng, device: &Device) -> Tensor<1> {
         let (b, w) = (batch.b, WINDOW);

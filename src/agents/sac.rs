@@ -130,6 +130,12 @@ impl Critics {
     }
 }
 
+/// The logarithm of a learned entropy weight α (automatic entropy tuning).
+#[derive(Module, Debug)]
+pub struct LogAlpha {
+    value: Param<Tensor<1>>,
+}
+
 /// SAC's hyper-parameters.
 #[derive(Clone, Debug)]
 pub struct SacSettings {
@@ -141,8 +147,12 @@ pub struct SacSettings {
     pub gamma: f32,
     /// Polyak factor of the target critics.
     pub tau: f64,
-    /// Entropy weight.
+    /// Entropy weight (the starting value when it is learned).
     pub alpha: f32,
+    /// Layer normalisation in the critics' hidden layers.
+    pub critic_layer_norm: bool,
+    /// The target entropy when α is learned (`None`: α stays fixed).
+    pub target_entropy: Option<f32>,
 }
 
 /// A batch of transitions, row-major.
@@ -177,6 +187,8 @@ pub struct Sac {
     pub target: Critics,
     pub(super) actor_opt: ModuleOptimizer,
     pub(super) critic_opt: ModuleOptimizer,
+    /// The learned log α and its optimiser, when α is learned.
+    pub(super) log_alpha: Option<(LogAlpha, ModuleOptimizer)>,
     settings: SacSettings,
     obs_dim: usize,
     action_dim: usize,
@@ -202,19 +214,34 @@ impl Sac {
             bound,
         };
         let q = |rng: &mut SeededRng| {
-            Mlp::new(obs_dim + action_dim, &h, 1, Activation::Relu, rng, device)
+            let q = Mlp::new(obs_dim + action_dim, &h, 1, Activation::Relu, rng, device);
+            if settings.critic_layer_norm {
+                q.with_layer_norm(device)
+            } else {
+                q
+            }
         };
         let critics = Critics {
             q1: q(rng),
             q2: q(rng),
         };
         let target = critics.valid();
+        let log_alpha = settings.target_entropy.map(|_| {
+            let v = Tensor::from_data(TensorData::new(vec![settings.alpha.ln()], [1]), device);
+            (
+                LogAlpha {
+                    value: Param::from_tensor(v),
+                },
+                adam(),
+            )
+        });
         Self {
             actor,
             critics,
             target,
             actor_opt: adam(),
             critic_opt: adam(),
+            log_alpha,
             settings,
             obs_dim,
             action_dim,
@@ -242,6 +269,31 @@ impl Sac {
         self.obs_dim
     }
 
+    /// The entropy weight α now: the fixed one, or the learned one.
+    pub fn alpha(&self) -> f32 {
+        match &self.log_alpha {
+            None => self.settings.alpha,
+            Some((log_alpha, _)) => log_alpha.value.val().inner().into_scalar::<f32>().exp(),
+        }
+    }
+
+    /// Automatic entropy tuning's step on `−log α · (mean log π + target)`, from the mean
+    /// log-probability of the actor's step (nothing when α is fixed).
+    fn alpha_step(&mut self, mean_log_pi: f32) {
+        let (Some(target), Some((log_alpha, opt))) =
+            (self.settings.target_entropy, self.log_alpha.as_mut())
+        else {
+            return;
+        };
+        let loss = log_alpha
+            .value
+            .val()
+            .mul_scalar(-(mean_log_pi + target))
+            .sum();
+        let grads = GradientsParams::from_grads(loss.backward(), &*log_alpha);
+        *log_alpha = opt.step(self.settings.lr, log_alpha.clone(), grads);
+    }
+
     /// One critic step, one actor step and one target update on `batch`.
     ///
     /// With [`Sac::set_two_threads`] on, the update runs on two threads
@@ -253,6 +305,7 @@ impl Sac {
         }
         let n = batch.rewards.len();
         let (od, ad) = (self.obs_dim, self.action_dim);
+        let alpha = self.alpha();
         let s = &self.settings;
 
         // The actor does not change before its own step, so one pass over the batch serves the
@@ -266,6 +319,7 @@ impl Sac {
             mean.clone().inner(),
             log_std.clone().inner(),
             normal(n, ad, rng, &self.inner),
+            alpha,
         ));
 
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
@@ -276,16 +330,21 @@ impl Sac {
         let (a, log_pi) = self
             .actor
             .squash(mean, log_std, normal(n, ad, rng, &self.device));
-        let actor = self.actor_step(obs, a, log_pi);
+        let actor = self.actor_step(obs, a, log_pi, alpha);
         SacLosses { critic, actor }
     }
 
     /// The actor's step on `α·log π − min Q(s, a)` through the (updated) critics, whose weights
-    /// stay out of the gradient, then the target update. Returns the actor's loss.
-    fn actor_step(&mut self, obs: Tensor<2>, a: Tensor<2>, log_pi: Tensor<2>) -> f32 {
+    /// stay out of the gradient, then α's step (when learned) and the target update. Returns
+    /// the actor's loss.
+    fn actor_step(&mut self, obs: Tensor<2>, a: Tensor<2>, log_pi: Tensor<2>, alpha: f32) -> f32 {
+        if self.log_alpha.is_some() {
+            let mean_log_pi = log_pi.clone().inner().mean().into_scalar::<f32>();
+            self.alpha_step(mean_log_pi);
+        }
         let s = &self.settings;
         let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
-        let actor_loss = (log_pi.mul_scalar(s.alpha) - q1.min_pair(q2)).mean();
+        let actor_loss = (log_pi.mul_scalar(alpha) - q1.min_pair(q2)).mean();
         let actor = actor_loss.clone().into_scalar::<f32>();
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
         self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
@@ -305,6 +364,7 @@ impl Sac {
         let (od, ad) = (self.obs_dim, self.action_dim);
         let half = n / 2;
         let parts = [(0, half), (half, n - half)];
+        let alpha = self.alpha();
         let noise_next = normal_vec(n * ad, rng);
         let noise_now = normal_vec(n * ad, rng);
         let rows = |m: &[f32], w: usize, (from, len): (usize, usize)| {
@@ -330,6 +390,7 @@ impl Sac {
             Tensor::cat(vec![m0.clone().inner(), m1.clone().inner()], 0),
             Tensor::cat(vec![l0.clone().inner(), l1.clone().inner()], 0),
             matrix(noise_next, n, ad, &self.inner),
+            alpha,
         );
         let s = &self.settings;
 
@@ -356,13 +417,13 @@ impl Sac {
             own_leaves(&self.critics).no_grad(),
             own_leaves(&self.critics).no_grad(),
         ];
-        let alpha = s.alpha;
         let heads = [(m0, l0), (m1, l1)];
-        let [(a0, ga0), (a1, ga1)] = on_two_threads(|i| {
+        let [(a0, ga0, lp0), (a1, ga1, lp1)] = on_two_threads(|i| {
             let (from, len) = parts[i];
             let (mean, log_std) = heads[i].clone();
             let eps = matrix(rows(&noise_now, ad, (from, len)), len, ad, &device);
             let (a, log_pi) = actors[i].squash(mean, log_std, eps);
+            let log_pi_sum = log_pi.clone().inner().sum().into_scalar::<f32>();
             let (q1, q2) = fixed[i].forward(obs[i].clone(), a);
             let loss = (log_pi.mul_scalar(alpha) - q1.min_pair(q2))
                 .sum()
@@ -371,8 +432,13 @@ impl Sac {
             (
                 value,
                 GradientsParams::from_grads(loss.backward(), &actors[i]),
+                log_pi_sum,
             )
         });
+        if self.log_alpha.is_some() {
+            self.alpha_step((lp0 + lp1) * scale);
+        }
+        let s = &self.settings;
         let grads = add_grads(&self.actor, ga0, ga1);
         self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
         self.target = polyak(self.target.clone(), &self.critics, s.tau);
@@ -393,6 +459,7 @@ impl Sac {
         mean: Tensor<2>,
         log_std: Tensor<2>,
         noise: Tensor<2>,
+        alpha: f32,
     ) -> Tensor<2> {
         let n = batch.rewards.len();
         let od = self.obs_dim;
@@ -412,9 +479,32 @@ impl Sac {
         let next_obs = matrix(batch.next_obs.clone(), n, od, &self.inner);
         let (a2, log_pi2) = actor_now.squash(next_mean, next_log_std, noise);
         let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
-        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
+        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
         rewards + soft.mul_scalar(s.gamma)
+    }
+
+    /// A critic step and a target update on `batch` without an actor step: the extra critic
+    /// steps of `AgentConfig::critic_updates`. Returns the critics' loss.
+    pub fn critic_update(&mut self, batch: &Transitions, rng: &mut SeededRng) -> f32 {
+        let n = batch.rewards.len();
+        let (od, ad) = (self.obs_dim, self.action_dim);
+        let alpha = self.alpha();
+        let obs = matrix(batch.obs.clone(), n, od, &self.inner);
+        let (mean, log_std) = self.actor.valid().heads(obs.clone());
+        let y = self.td_target(batch, mean, log_std, normal(n, ad, rng, &self.inner), alpha);
+        let x = Tensor::cat(
+            vec![
+                Tensor::from_inner(obs),
+                matrix(batch.actions.clone(), n, ad, &self.device),
+            ],
+            1,
+        );
+        let (critic, grads) = self.critic_grads(x, Tensor::from_inner(y));
+        let s = &self.settings;
+        self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
+        self.target = polyak(self.target.clone(), &self.critics, s.tau);
+        critic
     }
 
     /// Both target critics' values of `x` (no graph), side by side with two threads on.
@@ -458,7 +548,8 @@ impl Sac {
             .valid()
             .sample(next_obs.clone(), normal(n, ad, rng, &self.inner));
         let (t1, t2) = self.target.forward(next_obs, a2);
-        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(s.alpha);
+        let alpha = self.alpha();
+        let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
         let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
         let obs = matrix(batch.obs.clone(), n, od, &self.device);
@@ -471,7 +562,7 @@ impl Sac {
         let (a, log_pi) = self
             .actor
             .sample(obs.clone(), normal(n, ad, rng, &self.device));
-        let actor = self.actor_step(obs, a, log_pi);
+        let actor = self.actor_step(obs, a, log_pi, alpha);
         SacLosses { critic, actor }
     }
 }

@@ -55,7 +55,7 @@ fn rili_params(a: &Agent) -> Vec<Vec<f32>> {
 fn the_rili_loss_decreases_on_a_fixed_batch() {
     let (mut a, mut rng) = filled(Method::Rili, 60);
     let windows = a.memory.sample(16, &mut rng);
-    let batch = window_batch(&windows);
+    let batch = window_batch(&windows, 1.0);
     let device = a.device.clone();
     let Representation::Rili(r) = &mut a.rep else {
         unreachable!()

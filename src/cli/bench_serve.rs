@@ -114,6 +114,7 @@ pub async fn run(
         save_every: Duration::from_secs(60),
         agent_config: AgentConfig::new(),
         admin_token: Some("bench-admin-token-0000".to_string()),
+        learning: Default::default(),
     };
     let running = server::start(opts).await?;
     let base = format!("http://{}", running.addr);

@@ -42,9 +42,9 @@ pub struct SizeOpts {
     /// Seeds: runs with seeds 1 to K.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
     pub seeds: u64,
-    /// Learning interactions of each run (the paper's 30,000).
-    #[arg(long, default_value_t = 30_000, value_parser = clap::value_parser!(u64).range(1..))]
-    pub interactions: u64,
+    /// Learning interactions of each run (default: the paper's 30,000; 4,000 for fast).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub interactions: Option<u64>,
     /// Interactions of each phase after learning: per dynamics, partner or rule (the bound
     /// experiment: new partners, 10 interactions each).
     #[arg(long, default_value_t = 1_000, value_parser = clap::value_parser!(u64).range(1..))]
@@ -55,10 +55,12 @@ pub struct SizeOpts {
 }
 
 impl SizeOpts {
-    fn sizes(&self) -> Sizes {
+    fn sizes(&self, experiment: Experiment) -> Sizes {
         Sizes {
             seeds: self.seeds,
-            interactions: self.interactions,
+            interactions: self
+                .interactions
+                .unwrap_or_else(|| experiment.default_interactions()),
             eval_interactions: self.eval_interactions,
             preset: self.preset,
         }
@@ -105,7 +107,7 @@ pub struct RunOpts {
     pub methods: Vec<Method>,
     /// Only runs with these seeds (repeat or separate with commas).
     #[arg(long = "seed", value_delimiter = ',')]
-    pub seeds: Vec<u64>,
+    pub only_seeds: Vec<u64>,
 }
 
 /// Options of `rili experiment report`.
@@ -156,15 +158,18 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
 }
 
 fn list(opts: ListOpts) -> anyhow::Result<()> {
-    let sizes = opts.sizes.sizes();
     match opts.name {
         None => {
+            let sizes = opts.sizes.sizes(Experiment::Coordinate);
             println!(
-                "Default sizes: {} seeds, {} interactions per run, {} per phase after learning.\n",
-                sizes.seeds, sizes.interactions, sizes.eval_interactions
+                "Sizes: {} seeds, {} interactions per run (fast: {}), {} per phase after learning.\n",
+                sizes.seeds,
+                sizes.interactions,
+                opts.sizes.sizes(Experiment::Fast).interactions,
+                sizes.eval_interactions
             );
             for e in Experiment::ALL {
-                let plan = Plan::new(e, sizes.clone());
+                let plan = Plan::new(e, opts.sizes.sizes(e));
                 println!(
                     "{:<11} {:>3} runs  {}",
                     e.name(),
@@ -175,7 +180,7 @@ fn list(opts: ListOpts) -> anyhow::Result<()> {
             println!("\n`rili experiment list NAME` numbers a plan's runs as --task takes them.");
         }
         Some(e) => {
-            let plan = Plan::new(e, sizes);
+            let plan = Plan::new(e, opts.sizes.sizes(e));
             println!("{}: {}", e, e.about());
             for r in &plan.runs {
                 let after: Vec<&str> = r.segments.iter().map(|s| s.name.as_str()).collect();
@@ -195,12 +200,12 @@ fn list(opts: ListOpts) -> anyhow::Result<()> {
 }
 
 fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
-    let plan = Plan::new(opts.name, opts.sizes.sizes());
+    let plan = Plan::new(opts.name, opts.sizes.sizes(opts.name));
     let selection = Selection {
         task: opts.task,
         envs: opts.envs,
         methods: opts.methods,
-        seeds: opts.seeds,
+        seeds: opts.only_seeds,
     };
     let runs = selection.of(&plan)?;
     experiments::prepare(&opts.out, &plan)?;
@@ -243,7 +248,7 @@ fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
 }
 
 fn write_slurm(opts: SlurmOpts) -> anyhow::Result<()> {
-    let plan = Plan::new(opts.name, opts.sizes.sizes());
+    let plan = Plan::new(opts.name, opts.sizes.sizes(opts.name));
     experiments::prepare(&opts.out, &plan)?;
     let dir = absolute(&opts.out)?;
     std::fs::create_dir_all(dir.join("slurm"))
@@ -361,20 +366,21 @@ impl Display {
                 } else {
                     let (began, at_start) = st.began[&i];
                     if done * 10 / total.max(&1) > prev * 10 / total.max(&1) {
-                        let line = super::progress_line(
-                            id,
-                            done - at_start,
-                            total - at_start,
-                            began.elapsed(),
-                        );
+                        let line =
+                            super::progress_line(id, done, *total, at_start, began.elapsed());
                         eprintln!("rili: {line}");
                     }
                     let left = self.plan_total - st.before;
                     let tenth = st.played * 10 / left.max(1);
                     if tenth > st.plan_tenth {
                         st.plan_tenth = tenth;
-                        let line =
-                            super::progress_line("plan", st.played, left, self.started.elapsed());
+                        let line = super::progress_line(
+                            "plan",
+                            st.played,
+                            left,
+                            0,
+                            self.started.elapsed(),
+                        );
                         eprintln!("rili: {line}");
                     }
                 }

@@ -41,6 +41,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         seed: opts.seed,
         save_every_s: 60,
         admin_token: None,
+        learning: Default::default(),
     };
     let server_opts: ServerOptions = serve.server_options();
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -83,7 +84,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
                     let tenth = done * 10 / of.max(1);
                     if lines && tenth > *tenths {
                         *tenths = tenth;
-                        eprintln!("{}", super::progress_line(*m, done, of, started.elapsed()));
+                        eprintln!("{}", super::progress_line(*m, done, of, 0, started.elapsed()));
                     }
                 }
                 // Done once ready and caught up with the updates scheduled for the last

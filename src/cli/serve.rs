@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::agents::AgentConfig;
+use crate::study::learner::LearningMode;
 use crate::web::server::{self, ServerOptions};
 
 /// Options of `rili serve`.
@@ -40,6 +41,10 @@ pub struct Opts {
     /// generated at first start into DATA_DIR/admin-token (mode 0600) and printed once.
     #[arg(long, env = "RILI_ADMIN_TOKEN", hide_env_values = true)]
     pub admin_token: Option<String>,
+    /// How the robots learn: `background` (behind the requests; never waits) or `lockstep`
+    /// (before each plan a robot has done every update its schedule asks for).
+    #[arg(long, value_enum, default_value_t = LearningMode::Background)]
+    pub learning: LearningMode,
 }
 
 impl Opts {
@@ -57,6 +62,7 @@ impl Opts {
             save_every: Duration::from_secs(self.save_every_s.max(1)),
             agent_config: AgentConfig::new(),
             admin_token: self.admin_token.clone(),
+            learning: self.learning,
         }
     }
 }

@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 
 use crate::agents::checkpoint::{load_memory, save_memory};
-use crate::agents::{Agent, AgentConfig};
+use crate::agents::{Agent, AgentConfig, Preset};
 use crate::envs::{EnvConfig, EnvKind};
 use crate::sim::{Method, Simulation, csv_header, write_row};
 
@@ -41,7 +41,11 @@ pub struct Opts {
     /// Learning methods: continue the agent saved in this directory by `--save`.
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Learning methods: a JSON file of agent hyper-parameters (any subset of `AgentConfig`).
+    /// Learning methods: the preset of hyper-parameters (`paper` is the spec's).
+    #[arg(long, value_enum, default_value_t = Preset::Paper)]
+    pub preset: Preset,
+    /// Learning methods: a JSON file of agent hyper-parameters (any subset of `AgentConfig`),
+    /// over those of the preset.
     #[arg(long)]
     pub agent_config: Option<PathBuf>,
     /// Threads the learning update may use: 1, or 2 (each SAC step's batch in two halves side
@@ -131,10 +135,11 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
         }
         agent
     } else {
+        let base = opts.preset.config();
         let agent_config = match &opts.agent_config {
-            Some(path) => load_agent_config(path)
+            Some(path) => load_agent_config(path, &base)
                 .with_context(|| format!("--agent-config {}", path.display()))?,
-            None => AgentConfig::new(),
+            None => base,
         };
         Agent::new(method, &spec, agent_config.with_seed(opts.seed))
     };
@@ -142,26 +147,15 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
     Ok(Simulation::with_agent(opts.env, config, agent, opts.seed))
 }
 
-/// Reads agent hyper-parameters from JSON: the keys given override the defaults, and a key
+/// Reads agent hyper-parameters from JSON: the keys given override those of `base`, and a key
 /// that `AgentConfig` does not have is an error rather than a silent typo.
-pub fn load_agent_config(path: &Path) -> anyhow::Result<AgentConfig> {
+pub fn load_agent_config(path: &Path, base: &AgentConfig) -> anyhow::Result<AgentConfig> {
     let text = fs::read_to_string(path).context("cannot read the file")?;
     let given: serde_json::Value = serde_json::from_str(&text).context("not valid JSON")?;
     let serde_json::Value::Object(given) = given else {
         bail!("expected a JSON object of hyper-parameters");
     };
-    let mut merged = serde_json::to_value(AgentConfig::new())?;
-    let fields = merged
-        .as_object_mut()
-        .expect("a config serialises to an object");
-    for (key, value) in given {
-        if !fields.contains_key(&key) {
-            let known: Vec<&String> = fields.keys().collect();
-            bail!("unknown hyper-parameter {key:?} (known: {known:?})");
-        }
-        fields.insert(key, value);
-    }
-    serde_json::from_value(merged).context("a hyper-parameter has the wrong type")
+    base.with_overrides(&given).map_err(anyhow::Error::msg)
 }
 
 /// Creates `--out` and the CSV file in it, naming the argument when that fails.

@@ -29,6 +29,11 @@ type Run = Box<dyn for<'c> FnOnce(&'c mut SqliteConnection) -> BoxFuture<'c, ()>
 /// The most interactions (or plans) stored in one statement.
 const MAX_BATCH: usize = 64;
 
+/// The most writes waiting at once. Past it a write is refused at once with
+/// `sqlx::Error::PoolTimedOut` (the server answers 503 with `Retry-After`) instead of waiting
+/// in a queue that grows with the load: sixteen full batches, some hundreds of milliseconds.
+pub const QUEUE_CAPACITY: usize = 16 * MAX_BATCH;
+
 enum Job {
     Interaction(InteractionRow, oneshot::Sender<sqlx::Result<bool>>),
     Plan(PlanRow, oneshot::Sender<sqlx::Result<PlanRow>>),
@@ -39,7 +44,7 @@ enum Job {
 /// Queued writes go here; cheap to clone.
 #[derive(Clone, Debug)]
 pub struct Writer {
-    jobs: mpsc::UnboundedSender<Job>,
+    jobs: mpsc::Sender<Job>,
 }
 
 impl Writer {
@@ -50,7 +55,7 @@ impl Writer {
     /// The thread ends, closing the connection, when every clone of the writer is dropped.
     pub async fn open(path: &Path) -> anyhow::Result<Writer> {
         let options = super::options(path).pragma("wal_autocheckpoint", "0");
-        let (jobs, mut queue) = mpsc::unbounded_channel::<Job>();
+        let (jobs, mut queue) = mpsc::channel::<Job>(QUEUE_CAPACITY);
         let (opened, is_open) = oneshot::channel();
         let what = format!("opening the database {} for writing", path.display());
         std::thread::Builder::new()
@@ -134,7 +139,8 @@ impl Writer {
     /// other connection is open) and ends the thread.
     pub async fn close(&self) {
         let (done, closed) = oneshot::channel();
-        if self.jobs.send(Job::Close(done)).is_ok() {
+        // Closing waits for room in the queue: it comes after every write already queued.
+        if self.jobs.send(Job::Close(done)).await.is_ok() {
             let _ = closed.await;
         }
     }
@@ -144,7 +150,10 @@ impl Writer {
         job: Job,
         result: oneshot::Receiver<sqlx::Result<T>>,
     ) -> sqlx::Result<T> {
-        self.jobs.send(job).map_err(|_| sqlx::Error::PoolClosed)?;
+        self.jobs.try_send(job).map_err(|e| match e {
+            mpsc::error::TrySendError::Full(_) => sqlx::Error::PoolTimedOut,
+            mpsc::error::TrySendError::Closed(_) => sqlx::Error::PoolClosed,
+        })?;
         result.await.map_err(|_| sqlx::Error::PoolClosed)?
     }
 }

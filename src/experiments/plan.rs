@@ -4,6 +4,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::agents::Preset;
 use crate::envs::EnvKind;
 use crate::sim::Method;
 
@@ -23,16 +24,20 @@ pub enum Experiment {
     Bound,
     /// Every method in Circle with switch probabilities of 1%, 5%, 10% and 20%.
     Rapid,
+    /// RILI in Circle with each change of the `fast` preset alone and all together, and LILI,
+    /// SAC and Oracle with the paper's settings and with `fast`.
+    Fast,
 }
 
 impl Experiment {
     /// Every experiment, in the order of `rili experiment list`.
-    pub const ALL: [Experiment; 5] = [
+    pub const ALL: [Experiment; 6] = [
         Self::Coordinate,
         Self::Remember,
         Self::Ood,
         Self::Bound,
         Self::Rapid,
+        Self::Fast,
     ];
 
     /// The name on the command line and in the files.
@@ -43,6 +48,16 @@ impl Experiment {
             Self::Ood => "ood",
             Self::Bound => "bound",
             Self::Rapid => "rapid",
+            Self::Fast => "fast",
+        }
+    }
+
+    /// Learning interactions per run unless `--interactions` says otherwise: the paper's
+    /// 30,000, and the 4,000 the fast preset is measured at.
+    pub fn default_interactions(self) -> u64 {
+        match self {
+            Self::Fast => 4_000,
+            _ => 30_000,
         }
     }
 
@@ -58,6 +73,9 @@ impl Experiment {
                 "RILI trained with N Circle-N partners: PAC-Bayes bound against the cost with new partners"
             }
             Self::Rapid => "Circle with partners switching with probability 1%, 5%, 10%, 20%",
+            Self::Fast => {
+                "RILI in Circle with each change of the fast preset alone and together; LILI, SAC, Oracle with both presets"
+            }
         }
     }
 
@@ -73,6 +91,7 @@ impl Experiment {
         match self {
             Self::Coordinate | Self::Ood | Self::Rapid => ALL,
             Self::Remember => &[Method::Rili, Method::Sac, Method::Oracle],
+            Self::Fast => &[Method::Rili, Method::Lili, Method::Sac, Method::Oracle],
             Self::Bound => &[Method::Rili],
         }
     }
@@ -87,7 +106,7 @@ impl Experiment {
                 EnvKind::Robot,
             ],
             Self::Remember | Self::Ood | Self::Bound => &[EnvKind::CircleN],
-            Self::Rapid => &[EnvKind::Circle],
+            Self::Rapid | Self::Fast => &[EnvKind::Circle],
         }
     }
 
@@ -97,6 +116,8 @@ impl Experiment {
             name: None,
             p_switch: crate::envs::DEFAULT_P_SWITCH,
             pool: None,
+            methods: None,
+            config: None,
         };
         match self {
             Self::Coordinate | Self::Remember | Self::Ood => vec![plain],
@@ -105,7 +126,7 @@ impl Experiment {
                 .map(|p: f64| Variant {
                     name: Some(format!("p{:02}", (p * 100.0).round() as u32)),
                     p_switch: p,
-                    pool: None,
+                    ..plain.clone()
                 })
                 .collect(),
             Self::Bound => [10, 20, 30, 40]
@@ -113,6 +134,15 @@ impl Experiment {
                 .map(|n| Variant {
                     name: Some(format!("n{n}")),
                     pool: Some(n),
+                    ..plain.clone()
+                })
+                .collect(),
+            Self::Fast => ablations()
+                .into_iter()
+                .map(|(name, every_method, config)| Variant {
+                    name: Some(name.to_string()),
+                    methods: (!every_method).then(|| vec![Method::Rili]),
+                    config: Some(config),
                     ..plain.clone()
                 })
                 .collect(),
@@ -182,23 +212,58 @@ struct Variant {
     name: Option<String>,
     p_switch: f64,
     pool: Option<usize>,
+    /// The methods of this variant when not all of the experiment's.
+    methods: Option<Vec<Method>>,
+    /// Hyper-parameters over the plan's preset.
+    config: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
-/// The agents' hyper-parameters a plan runs with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Preset {
-    /// The paper's settings (`spec/agents.md`).
-    Paper,
-}
-
-impl Preset {
-    /// The name in files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Paper => "paper",
-        }
+/// The fast experiment's variants: (name, run with every method, hyper-parameters over the
+/// paper's). Each change alone for RILI, then all of them, then the `fast` preset for every
+/// method beside the paper's settings.
+fn ablations() -> Vec<(
+    &'static str,
+    bool,
+    serde_json::Map<String, serde_json::Value>,
+)> {
+    let json = |v: serde_json::Value| match v {
+        serde_json::Value::Object(m) => m,
+        _ => unreachable!("the variants are objects"),
+    };
+    let alone = [
+        ("rep-scale", serde_json::json!({"rep_reward_scale": 0.01})),
+        ("sac-scale", serde_json::json!({"sac_reward_scale": 0.01})),
+        ("layer-norm", serde_json::json!({"critic_layer_norm": true})),
+        ("auto-alpha", serde_json::json!({"auto_alpha": true})),
+        ("critics-2", serde_json::json!({"critic_updates": 2})),
+        (
+            "explore-100",
+            serde_json::json!({"random_interactions": 100}),
+        ),
+    ];
+    let mut all = serde_json::Map::new();
+    for (_, v) in &alone {
+        all.extend(json(v.clone()));
     }
+    let mut out = vec![("paper", true, serde_json::Map::new())];
+    out.extend(alone.into_iter().map(|(n, v)| (n, false, json(v))));
+    out.push(("all", false, all));
+    out.push(("fast", true, fast_overrides()));
+    out
+}
+
+/// The `fast` preset as hyper-parameters over the paper's (the keys where they differ).
+pub fn fast_overrides() -> serde_json::Map<String, serde_json::Value> {
+    let paper = serde_json::to_value(Preset::Paper.config()).expect("configs serialise");
+    let fast = serde_json::to_value(Preset::Fast.config()).expect("configs serialise");
+    let (paper, fast) = (
+        paper.as_object().unwrap().clone(),
+        fast.as_object().unwrap(),
+    );
+    fast.iter()
+        .filter(|(k, v)| paper.get(*k) != Some(v))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect()
 }
 
 /// The sizes a plan is made with; a plan's directory holds one set of sizes.
@@ -274,6 +339,9 @@ pub struct RunSpec {
     pub p_switch: f64,
     /// Circle-N only: the number of partners in the training pool (the bound experiment).
     pub pool: Option<usize>,
+    /// Hyper-parameters over the plan's preset (the fast experiment's variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<serde_json::Map<String, serde_json::Value>>,
     /// Learning interactions.
     pub interactions: u64,
     /// The phases after learning.
@@ -299,7 +367,8 @@ impl Plan {
         for &env in experiment.envs() {
             for seed in 1..=sizes.seeds {
                 for v in experiment.variants() {
-                    for &method in experiment.methods() {
+                    let methods = v.methods.as_deref().unwrap_or(experiment.methods());
+                    for &method in methods {
                         let mut id = format!("{}-{}", env.name(), method.name());
                         if let Some(name) = &v.name {
                             id = format!("{id}-{name}");
@@ -313,6 +382,7 @@ impl Plan {
                             seed,
                             p_switch: v.p_switch,
                             pool: v.pool,
+                            config: v.config.clone(),
                             interactions: sizes.interactions,
                             segments: experiment.segments(env, v.pool, sizes.eval_interactions),
                         });

@@ -198,7 +198,10 @@ fn read_run(plan: &Plan, spec: &RunSpec, dir: &Path) -> anyhow::Result<(RunRow, 
     for segment in &spec.segments {
         let rows = read_rows(&dir.join(segment_file(segment)))?;
         push_windows(&mut windows, &spec.id, &segment.name, &rows.rewards);
-        segments.insert(segment.name.clone(), mean(&rows.rewards));
+        // Empty for a partner a short run never met.
+        if !rows.rewards.is_empty() {
+            segments.insert(segment.name.clone(), mean(&rows.rewards));
+        }
         segment_rows.insert(segment.name.clone(), rows);
     }
     let extra = match plan.experiment {

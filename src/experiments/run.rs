@@ -115,6 +115,9 @@ pub fn run(
         })?;
     }
     let _ = fs::remove_file(dir.join(CHECKPOINT_FILE));
+    if spec.pool.is_some() && !dir.join(KL_FILE).exists() {
+        write_kl(spec, dir)?;
+    }
     let learning_s = read_summary_elapsed(dir)?;
     let segments_started = std::time::Instant::now();
     let mut before = spec.interactions;
@@ -153,12 +156,17 @@ fn read_summary_elapsed(dir: &Path) -> anyhow::Result<f64> {
     Ok(summary["elapsed_s"].as_f64().unwrap_or(0.0))
 }
 
-/// The agent's hyper-parameters for a run of `preset` with `seed`.
-pub fn agent_config(preset: Preset, seed: u64) -> AgentConfig {
-    match preset {
-        Preset::Paper => AgentConfig::new(),
-    }
-    .with_seed(seed)
+/// The agent's hyper-parameters of a run: the preset's, with the run's own overrides, and its
+/// seed.
+pub fn agent_config(preset: Preset, spec: &RunSpec) -> anyhow::Result<AgentConfig> {
+    let base = preset.config();
+    let config = match &spec.config {
+        None => base,
+        Some(overrides) => base
+            .with_overrides(overrides)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", spec.id))?,
+    };
+    Ok(config.with_seed(spec.seed))
 }
 
 /// The environment a run learns in.
@@ -187,7 +195,7 @@ fn learn(
         .learner()
         .with_context(|| format!("{} does not learn", spec.method.name()))?;
     let env = learning_env(spec);
-    let agent = Agent::new(method, env.spec(), agent_config(preset, spec.seed));
+    let agent = Agent::new(method, env.spec(), agent_config(preset, spec)?);
     let mut sim = Simulation::in_env(env, spec.p_switch, agent, spec.seed);
     let csv_path = dir.join(INTERACTIONS_FILE);
     let checkpoint = dir.join(CHECKPOINT_FILE);
@@ -298,8 +306,35 @@ fn restore(path: &Path, spec: &RunSpec, sim: &mut Simulation) -> anyhow::Result<
     Ok((saved.rng.restore(), saved.csv_len))
 }
 
-/// The environment of a phase after learning, from the environment learning ended with.
-fn segment_env(partner: &SegmentPartner, dir: &Path) -> anyhow::Result<Box<dyn Environment>> {
+/// Windows of the replay memory the bound's KL term is averaged over.
+const KL_WINDOWS: usize = 1000;
+
+/// Runs with a partner pool (the bound experiment) measure the KL term of the PAC-Bayes bound
+/// with the partners they learned with, from the final model and memory.
+fn write_kl(spec: &RunSpec, dir: &Path) -> anyhow::Result<()> {
+    let method = spec.method.learner().expect("experiment runs learn");
+    let learned = learning_env(spec).spec().clone();
+    let mut agent = Agent::load(&dir.join(AGENT_FILE), method, &learned)?;
+    agent.set_memory(crate::agents::checkpoint::load_memory(
+        &dir.join(MEMORY_FILE),
+    )?);
+    let mut rng = stream(spec.seed, u64::MAX);
+    let kl = agent
+        .dynamics_kl(KL_WINDOWS, &mut rng)
+        .with_context(|| format!("{}: no KL term for {}", spec.id, spec.method.name()))?;
+    let json = serde_json::json!({ "kl": kl, "windows": KL_WINDOWS });
+    write_atomic(&dir.join(KL_FILE), |w| {
+        serde_json::to_writer_pretty(&mut *w, &json)?;
+        Ok(writeln!(w)?)
+    })
+}
+
+/// The environment of a phase after learning, from the environment learning ended with; `None`
+/// for a partner the run never met (a short run of Circle-N meets few partners).
+fn segment_env(
+    partner: &SegmentPartner,
+    dir: &Path,
+) -> anyhow::Result<Option<Box<dyn Environment>>> {
     let fixed = EnvConfig {
         p_switch: 0.0,
         ..EnvConfig::default()
@@ -312,7 +347,7 @@ fn segment_env(partner: &SegmentPartner, dir: &Path) -> anyhow::Result<Box<dyn E
             .with_context(|| format!("{} is not a Circle-N state", path.display()))?;
         Ok(env)
     };
-    Ok(match partner {
+    Ok(Some(match partner {
         SegmentPartner::CircleDynamics(d) => {
             let dynamics = CircleDynamics::ALL[*d as usize - 1];
             Box::new(Circle::with_dynamics(fixed, dynamics))
@@ -323,10 +358,7 @@ fn segment_env(partner: &SegmentPartner, dir: &Path) -> anyhow::Result<Box<dyn E
         SegmentPartner::CircleNMet(k) => {
             let env = learned()?;
             let Some(step) = env.met.get(k - 1) else {
-                bail!(
-                    "the run met {} partners while learning, not {k}",
-                    env.met.len()
-                );
+                return Ok(None);
             };
             Box::new(CircleN::with_partners(
                 fixed,
@@ -350,10 +382,11 @@ fn segment_env(partner: &SegmentPartner, dir: &Path) -> anyhow::Result<Box<dyn E
             fixed,
             Partners::Every(super::plan::BOUND_PER_PARTNER),
         )),
-    })
+    }))
 }
 
-/// Plays phase `k` after learning from the final model and writes its rows at once.
+/// Plays phase `k` after learning from the final model and writes its rows at once (only the
+/// header for a partner the run never met).
 fn play_segment(
     spec: &RunSpec,
     k: usize,
@@ -362,7 +395,12 @@ fn play_segment(
     on: &mut dyn FnMut(u64),
 ) -> anyhow::Result<()> {
     let method = spec.method.learner().expect("experiment runs learn");
-    let env = segment_env(&segment.partner, dir)?;
+    let Some(env) = segment_env(&segment.partner, dir)? else {
+        let header = csv_header(learning_env(spec).spec().measures);
+        return write_atomic(&dir.join(segment_file(segment)), |w| {
+            Ok(writeln!(w, "{header}")?)
+        });
+    };
     // The agent was built for the environment it learned in (the same sizes as this one).
     let learned = learning_env(spec).spec().clone();
     let mut agent = Agent::load(&dir.join(AGENT_FILE), method, &learned)?;

@@ -44,6 +44,24 @@ pub struct LearnerOptions {
     pub save_every: Duration,
     /// Hyper-parameters for a fresh agent.
     pub config: AgentConfig,
+    /// Lockstep learning: requests wait for [`Learner::caught_up`], so the thread runs at the
+    /// normal priority instead of yielding to requests.
+    pub lockstep: bool,
+}
+
+/// How a study's robots learn.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum LearningMode {
+    /// On their own threads, behind the requests: a plan uses the latest snapshot and never
+    /// waits; a robot may fall behind its schedule under load.
+    #[default]
+    Background,
+    /// Before a robot plans an interaction it has done every update its schedule asks for,
+    /// as the paper's robot did between interactions; the choice answers after that.
+    Lockstep,
 }
 
 /// What the dashboard and the pages show about a learner.
@@ -70,6 +88,16 @@ pub struct LearnerStatus {
     pub error: Option<String>,
 }
 
+/// What a request waiting for [`Learner::caught_up`] watches.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sync {
+    /// Interactions the thread has stored.
+    observed: u64,
+    /// True when the thread has done every update the schedule asks for and published the
+    /// snapshot (or cannot learn any more).
+    caught_up: bool,
+}
+
 enum Msg {
     Observe(u64, Interaction),
     Shutdown(Sender<anyhow::Result<()>>),
@@ -78,6 +106,7 @@ enum Msg {
 struct Shared {
     planner: RwLock<Option<Arc<Planner>>>,
     status: Mutex<LearnerStatus>,
+    sync: tokio::sync::watch::Sender<Sync>,
 }
 
 /// A handle on one learning agent (cheap to clone).
@@ -85,6 +114,8 @@ struct Shared {
 pub struct Learner {
     method: Method,
     tx: Sender<Msg>,
+    /// Interactions handed to the thread so far.
+    sent: Arc<std::sync::atomic::AtomicU64>,
     shared: Arc<Shared>,
     thread: Arc<Mutex<Option<JoinHandle<()>>>>,
 }
@@ -99,16 +130,24 @@ impl Learner {
                 pretrain_interactions: opts.pretrain_interactions,
                 ..LearnerStatus::default()
             }),
+            sync: tokio::sync::watch::Sender::new(Sync::default()),
         });
         let method = opts.method;
         let worker = shared.clone();
         let thread = std::thread::Builder::new()
             .name(format!("learner-{}-{}", opts.game, method))
             .spawn(move || {
-                yield_to_requests();
+                if !opts.lockstep {
+                    yield_to_requests();
+                }
                 if let Err(e) = run(opts, &rx, &worker) {
                     tracing::error!("learner stopped: {e:#}");
                     worker.status.lock().expect("status lock").error = Some(format!("{e:#}"));
+                    // Nobody waits for a learner that cannot learn.
+                    worker.sync.send_replace(Sync {
+                        observed: u64::MAX,
+                        caught_up: true,
+                    });
                     // Keep answering shutdown requests so the server can stop cleanly.
                     while let Ok(msg) = rx.recv() {
                         if let Msg::Shutdown(ack) = msg {
@@ -121,6 +160,7 @@ impl Learner {
         Learner {
             method,
             tx,
+            sent: Arc::default(),
             shared,
             thread: Arc::new(Mutex::new(Some(thread))),
         }
@@ -138,8 +178,18 @@ impl Learner {
 
     /// Hands a finished interaction of `stream` (a participant) to the agent.
     pub fn observe(&self, stream: u64, interaction: Interaction) {
+        self.sent.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
         // A stopped learner has already logged why; the interaction is safe in the database.
         let _ = self.tx.send(Msg::Observe(stream, interaction));
+    }
+
+    /// Waits until the agent has stored every interaction handed to it so far and done every
+    /// update its schedule asks for (lockstep learning); at once when the learner has stopped.
+    pub async fn caught_up(&self) {
+        let sent = self.sent.load(std::sync::atomic::Ordering::SeqCst);
+        let mut rx = self.shared.sync.subscribe();
+        // An error means the thread is gone (shutting down): nothing more to wait for.
+        let _ = rx.wait_for(|s| s.observed >= sent && s.caught_up).await;
     }
 
     /// The learner's current state.
@@ -218,6 +268,7 @@ fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Res
 
     let mut last_save = Instant::now();
     let mut saved_updates = agent.updates();
+    let mut observed = 0u64;
     let save = |agent: &Agent, saved: &mut u64| -> anyhow::Result<()> {
         agent.save(&opts.checkpoint)?;
         *saved = agent.updates();
@@ -226,6 +277,17 @@ fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Res
     };
     loop {
         let behind = agent.updates() < target(&agent) && agent.ready();
+        if !behind {
+            shared.sync.send_if_modified(|s| {
+                let now = Sync {
+                    observed,
+                    caught_up: true,
+                };
+                let changed = s.observed != now.observed || !s.caught_up;
+                *s = now;
+                changed
+            });
+        }
         let msg = if behind {
             match rx.try_recv() {
                 Ok(m) => Some(m),
@@ -242,11 +304,16 @@ fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Res
         match msg {
             Some(Msg::Observe(stream, i)) => {
                 agent.observe(stream, i);
+                observed += 1;
                 publish(&agent, shared);
                 continue;
             }
             Some(Msg::Shutdown(ack)) => {
                 let _ = ack.send(save(&agent, &mut saved_updates));
+                shared.sync.send_replace(Sync {
+                    observed: u64::MAX,
+                    caught_up: true,
+                });
                 return Ok(());
             }
             None => {}

@@ -31,6 +31,9 @@ pub enum ApiError {
     /// 503: not possible yet (the robots are still training).
     #[error("{0}")]
     Unavailable(String),
+    /// 503: the server has more writes waiting than it takes; nothing was written.
+    #[error("the server is busy: nothing was stored, try again shortly")]
+    Busy,
     /// 500: our fault; logged, never described to the client.
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
@@ -38,9 +41,16 @@ pub enum ApiError {
 
 impl From<sqlx::Error> for ApiError {
     fn from(e: sqlx::Error) -> Self {
-        ApiError::Internal(e.into())
+        match e {
+            // The writer's queue is full (`db::writer::QUEUE_CAPACITY`).
+            sqlx::Error::PoolTimedOut => ApiError::Busy,
+            e => ApiError::Internal(e.into()),
+        }
     }
 }
+
+/// Seconds a client is told to wait after a 503.
+pub const RETRY_AFTER_S: u64 = 1;
 
 impl ApiError {
     /// The HTTP status of this error.
@@ -53,7 +63,7 @@ impl ApiError {
             ApiError::Conflict(_) => StatusCode::CONFLICT,
             ApiError::TooLarge => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
-            ApiError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Unavailable(_) | ApiError::Busy => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -65,7 +75,14 @@ impl IntoResponse for ApiError {
             tracing::error!("internal error: {e:#}");
         }
         let body = Json(serde_json::json!({ "error": self.to_string() }));
-        (self.status(), body).into_response()
+        let mut response = (self.status(), body).into_response();
+        if self.status() == StatusCode::SERVICE_UNAVAILABLE {
+            response.headers_mut().insert(
+                axum::http::header::RETRY_AFTER,
+                axum::http::HeaderValue::from(RETRY_AFTER_S),
+            );
+        }
+        response
     }
 }
 

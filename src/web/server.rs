@@ -15,7 +15,7 @@ use super::{AppState, StudyAgents, WebConfig, app};
 use crate::agents::{AgentConfig, Method};
 use crate::db::{self, interaction, study};
 use crate::study::Game;
-use crate::study::learner::{Learner, LearnerOptions};
+use crate::study::learner::{Learner, LearnerOptions, LearningMode};
 
 /// The consent text of the default studies (an experimenter replaces it per study).
 pub const DEFAULT_CONSENT: &str = "This is a research study about robots that learn while people \
@@ -49,6 +49,8 @@ pub struct ServerOptions {
     /// The admin token, if given (`RILI_ADMIN_TOKEN`); else stored in or generated into the
     /// data directory.
     pub admin_token: Option<String>,
+    /// How the robots learn: behind the requests, or in lockstep with them.
+    pub learning: LearningMode,
 }
 
 /// A running server.
@@ -130,6 +132,7 @@ pub async fn start_learner(
         history,
         save_every: opts.save_every,
         config: opts.agent_config.clone(),
+        lockstep: opts.learning == LearningMode::Lockstep,
     }))
 }
 
@@ -233,6 +236,7 @@ pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
         config: Arc::new(WebConfig {
             max_step: opts.max_step,
             seed: opts.seed,
+            lockstep: opts.learning == LearningMode::Lockstep,
         }),
         admin_token_hash: Arc::new(super::service::sha256_hex(&admin_token)),
         options: Arc::new(opts.clone()),

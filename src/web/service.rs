@@ -330,7 +330,7 @@ pub async fn view(state: &AppState, p: &ParticipantRow) -> Result<StateView, Api
     }
     let mut slot = state.plays.lock(p.id).await;
     let view = view_at(state, p, &mut slot).await;
-    if matches!(view, Err(ApiError::Internal(_))) {
+    if matches!(view, Err(ApiError::Internal(_) | ApiError::Busy)) {
         *slot = None;
     }
     view
@@ -444,6 +444,10 @@ async fn make_plan(
         let learner = state.learner(study.id, method).ok_or_else(|| {
             ApiError::Internal(anyhow::anyhow!("no learner for study {}", study.slug))
         })?;
+        if state.config.lockstep {
+            // The robot plans only once it has done every update its schedule asks for.
+            learner.caught_up().await;
+        }
         let Some(planner) = learner.planner() else {
             let status = learner.status();
             let progress = status
@@ -690,8 +694,9 @@ pub async fn submit_choice(
     }
     .await;
     // A read or write that failed may have left the play ahead of the database: read the
-    // block again next time. Refusals (4xx, 503) are decided before anything changes.
-    if matches!(answer, Err(ApiError::Internal(_))) {
+    // block again next time (also after a write refused by a full queue). Other refusals (4xx,
+    // 503 while training) are decided before anything changes.
+    if matches!(answer, Err(ApiError::Internal(_) | ApiError::Busy)) {
         *slot = None;
     }
     answer
@@ -801,8 +806,12 @@ async fn choose(
         play.recent = Some(stored_recent(state, p.id, block, RECENT).await?.into());
     }
     play.stored(row.choice, learned.clone());
+    // Lockstep: the next plan waits for the robot to learn from this interaction, so it is
+    // made after the interaction is stored and handed over (below), not queued with it.
+    let plan_after = state.config.lockstep && learner.is_some();
     let (stored, planned) = match next {
         Some(next) => (finish_block(state, &row, p, next).await, None),
+        None if plan_after => (state.writer.insert_interaction(row.clone()).await, None),
         None => match make_plan(state, &study, p, req.block, play).await? {
             Ok(next_plan) => {
                 let (stored, planned) = tokio::join!(
@@ -829,6 +838,12 @@ async fn choose(
         learner.observe(p.id as u64, learned);
     }
     play.next_plan = planned.transpose()?;
+    if plan_after && next.is_none() {
+        // A plan that cannot be made or stored now is made by the next read of the state.
+        if let Ok(next_plan) = make_plan(state, &study, p, req.block, play).await? {
+            play.next_plan = Some(state.writer.insert_plan(next_plan).await?);
+        }
+    }
     let p = match next {
         Some(_) => reload(state, p).await?,
         None => p.clone(),

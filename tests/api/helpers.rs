@@ -41,6 +41,7 @@ pub fn options(data_dir: PathBuf) -> ServerOptions {
             .with_batch_windows(8)
             .with_learn_after(2),
         admin_token: None,
+        learning: Default::default(),
     }
 }
 

@@ -5,5 +5,6 @@ mod admin;
 mod bad_input;
 mod bots;
 mod flow;
+mod headers;
 mod helpers;
 mod restart;

@@ -168,3 +168,70 @@ fn a_bad_agent_config_is_refused_by_name() {
         "{err}"
     );
 }
+
+/// sha256 of `interactions.csv` of `rili simulate --env circle --method rili --interactions 600
+/// --seed 3 --threads 1` (the paper preset, the spec's full-size networks), as written before
+/// the presets existed, on x86-64 CPUs whose widest float kernels are AVX2 with FMA (gemm picks
+/// its kernels by the CPU, and AVX-512 ones round some products' last bits otherwise).
+const PAPER_600_AVX2: &str = "f418590bdfad2732e26a50430929d0da1830dd0954d469adfe2276500f5ed70b";
+
+fn paper_run(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
+    let out = dir.join(name);
+    let args = [
+        &[
+            "simulate",
+            "--env",
+            "circle",
+            "--method",
+            "rili",
+            "--interactions",
+            "600",
+            "--seed",
+            "3",
+            "--threads",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ][..],
+        extra,
+    ]
+    .concat();
+    rili_ok(&args);
+    std::fs::read(out.join("interactions.csv")).unwrap()
+}
+
+#[test]
+fn the_paper_presets_600_interactions_are_what_they_were_before_the_presets() {
+    use sha2::Digest;
+    let dir = tempfile::tempdir().unwrap();
+    let csv = paper_run(dir.path(), "default", &[]);
+    assert_eq!(csv.iter().filter(|b| **b == b'\n').count(), 601);
+    #[cfg(target_arch = "x86_64")]
+    let known = !std::arch::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let known = false;
+    if known {
+        let digest = format!("{:x}", sha2::Sha256::digest(&csv));
+        assert_eq!(digest, PAPER_600_AVX2, "the paper preset's run changed");
+    } else {
+        // No digest recorded for this CPU's kernels: the preset must at least be the spec's
+        // numbers, every one written out.
+        let spec = dir.path().join("spec.json");
+        std::fs::write(
+            &spec,
+            r#"{"z_dim": 10, "p_dim": 10, "rep_hidden": 64, "sac_hidden": 256, "batch_windows": 50,
+                "rep_lr": 0.001, "sac_lr": 0.0003, "gamma": 0.99, "tau": 0.005, "alpha": 0.2,
+                "random_interactions": 300, "learn_after": 50, "rep_reward_scale": 1.0,
+                "sac_reward_scale": 1.0, "critic_layer_norm": false, "auto_alpha": false,
+                "critic_updates": 1}"#,
+        )
+        .unwrap();
+        let explicit = paper_run(
+            dir.path(),
+            "explicit",
+            &["--agent-config", spec.to_str().unwrap()],
+        );
+        assert_eq!(csv, explicit, "the paper preset is not the spec's numbers");
+        eprintln!("no recorded digest for this CPU's kernels: checked against the spec's numbers");
+    }
+}

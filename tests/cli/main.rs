@@ -2,6 +2,7 @@
 
 mod bench;
 mod crash;
+mod experiment;
 mod helpers;
 mod learning;
 mod serve;

@@ -1,0 +1,242 @@
+//! Named sets of hyper-parameters (`paper`, `fast`) and configurations changed key by key.
+
+use std::fmt;
+
+use super::AgentConfig;
+
+/// The named sets of hyper-parameters: the paper's, and the `fast` one that learns in fewer
+/// interactions (see docs/fast.md for how it was chosen).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The paper's settings (`spec/agents.md`), bit for bit.
+    Paper,
+    /// Settings that learn in fewer interactions (docs/fast.md).
+    Fast,
+}
+
+impl Preset {
+    /// Every preset.
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Fast];
+
+    /// The name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Fast => "fast",
+        }
+    }
+
+    /// The hyper-parameters of the preset.
+    pub fn config(self) -> AgentConfig {
+        match self {
+            Self::Paper => AgentConfig::new(),
+            // Chosen from the fast experiment's ablation (docs/fast.md).
+            Self::Fast => AgentConfig::new()
+                .with_rep_reward_scale(0.01)
+                .with_sac_reward_scale(0.01)
+                .with_auto_alpha(true),
+        }
+    }
+}
+
+impl AgentConfig {
+    /// This configuration with the keys of `overrides` replaced; a key `AgentConfig` does not
+    /// have is an error naming it (rather than a silent typo).
+    pub fn with_overrides(
+        &self,
+        overrides: &serde_json::Map<String, serde_json::Value>,
+    ) -> Result<AgentConfig, String> {
+        let mut merged = serde_json::to_value(self).map_err(|e| e.to_string())?;
+        let fields = merged
+            .as_object_mut()
+            .expect("a config serialises to an object");
+        for (key, value) in overrides {
+            if !fields.contains_key(key) {
+                let known: Vec<&String> = fields.keys().collect();
+                return Err(format!(
+                    "unknown hyper-parameter {key:?} (known: {known:?})"
+                ));
+            }
+            fields.insert(key.clone(), value.clone());
+        }
+        serde_json::from_value(merged)
+            .map_err(|e| format!("a hyper-parameter has the wrong type: {e}"))
+    }
+}
+
+impl fmt::Display for Preset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Module;
+    use rand::SeedableRng;
+
+    use super::super::agent::Representation;
+    use super::super::{Agent, Interaction, Method};
+    use super::*;
+    use crate::envs::{EnvConfig, EnvKind};
+    use crate::rng::SeededRng;
+    use crate::sim::fill_memory;
+
+    fn small() -> AgentConfig {
+        AgentConfig::new()
+            .with_sac_hidden(32)
+            .with_rep_hidden(16)
+            .with_batch_windows(8)
+            .with_random_interactions(0)
+    }
+
+    fn filled(method: Method, config: AgentConfig, n: usize) -> (Agent, SeededRng) {
+        let spec = EnvKind::Circle.build(EnvConfig::default()).spec().clone();
+        let mut a = Agent::new(method, &spec, config);
+        let mut rng = SeededRng::seed_from_u64(7);
+        fill_memory(&mut a, EnvKind::Circle, n, &mut rng);
+        (a, rng)
+    }
+
+    #[test]
+    fn a_configuration_saved_before_the_new_options_loads_with_the_papers_values() {
+        let mut old = serde_json::to_value(AgentConfig::new()).unwrap();
+        for key in [
+            "rep_reward_scale",
+            "sac_reward_scale",
+            "critic_layer_norm",
+            "auto_alpha",
+            "target_entropy",
+            "critic_updates",
+        ] {
+            assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
+        }
+        let loaded = AgentConfig::new()
+            .with_overrides(old.as_object().unwrap())
+            .unwrap();
+        assert_eq!(loaded, Preset::Paper.config());
+        // And as a checkpoint's header stores it.
+        let header = serde_json::json!({
+            "method": "rili", "env": "circle", "updates": 3, "interactions_seen": 9, "config": old
+        });
+        let header =
+            super::super::checkpoint::parse_header(&serde_json::to_vec(&header).unwrap()).unwrap();
+        assert_eq!(header.config, Preset::Paper.config());
+    }
+
+    #[test]
+    fn overrides_replace_keys_and_name_an_unknown_one() {
+        let over = serde_json::json!({"critic_updates": 3, "auto_alpha": true});
+        let c = AgentConfig::new()
+            .with_overrides(over.as_object().unwrap())
+            .unwrap();
+        assert_eq!((c.critic_updates, c.auto_alpha, c.z_dim), (3, true, 10));
+        let bad = serde_json::json!({"critic_update": 3});
+        let err = AgentConfig::new()
+            .with_overrides(bad.as_object().unwrap())
+            .unwrap_err();
+        assert!(
+            err.contains("unknown hyper-parameter \"critic_update\""),
+            "{err}"
+        );
+        let wrong = serde_json::json!({"critic_updates": "three"});
+        let err = AgentConfig::new()
+            .with_overrides(wrong.as_object().unwrap())
+            .unwrap_err();
+        assert!(err.contains("wrong type"), "{err}");
+    }
+
+    #[test]
+    fn the_representations_inputs_scale_the_rewards_of_tau_only() {
+        let i = Interaction {
+            states: vec![1.0, 2.0, 3.0, 4.0],
+            actions: vec![0.0; 4],
+            rewards: vec![-50.0, -80.0],
+            oracle: Vec::new(),
+            next_oracle: Vec::new(),
+        };
+        let (mut raw, mut scaled) = (Vec::new(), Vec::new());
+        i.tau_into(&mut raw, 1.0);
+        i.tau_into(&mut scaled, 0.01);
+        assert_eq!(raw, [1.0, 2.0, -50.0, 3.0, 4.0, -80.0]);
+        assert_eq!(scaled, [1.0, 2.0, -50.0 * 0.01, 3.0, 4.0, -80.0 * 0.01]);
+    }
+
+    #[test]
+    fn sac_learns_from_scaled_rewards() {
+        let (a, mut rng) = filled(Method::Sac, small(), 60);
+        let (b, _) = filled(Method::Sac, small().with_sac_reward_scale(0.01), 60);
+        let windows = a.memory.sample(4, &mut rng);
+        let (ta, tb) = (a.transitions(&windows, &[]), b.transitions(&windows, &[]));
+        for (x, y) in ta.rewards.iter().zip(&tb.rewards) {
+            assert_eq!(*y, x * 0.01);
+        }
+        assert_eq!(ta.obs, tb.obs);
+    }
+
+    #[test]
+    fn the_options_learn_and_come_back_from_a_checkpoint() {
+        let config = small()
+            .with_critic_layer_norm(true)
+            .with_auto_alpha(true)
+            .with_critic_updates(2)
+            .with_rep_reward_scale(0.01)
+            .with_sac_reward_scale(0.01);
+        for method in [Method::Rili, Method::Lili, Method::Oracle] {
+            let (mut a, mut rng) = filled(method, config.clone(), 60);
+            assert_eq!(a.sac.alpha(), 0.2f32.ln().exp());
+            for _ in 0..5 {
+                let losses = a.update(&mut rng).expect("ready");
+                assert!(losses.sac.critic.is_finite() && losses.sac.actor.is_finite());
+            }
+            // Five updates, each of two critic steps; α has moved and stays positive.
+            assert_eq!(a.updates(), 5);
+            let alpha = a.sac.alpha();
+            assert!(alpha > 0.0 && alpha != 0.2, "{method}: α = {alpha}");
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("agent.ckpt");
+            a.save(&path).unwrap();
+            let spec = EnvKind::Circle.build(EnvConfig::default()).spec().clone();
+            let mut b = Agent::load(&path, method, &spec).unwrap();
+            b.set_memory(a.memory().clone());
+            assert_eq!(b.sac.alpha(), alpha);
+            let (mut ra, mut rb) = (SeededRng::seed_from_u64(3), SeededRng::seed_from_u64(3));
+            let (la, lb) = (a.update(&mut ra).unwrap(), b.update(&mut rb).unwrap());
+            assert_eq!(la, lb, "{method}: the next update after a reload");
+            assert_eq!(a.sac.alpha(), b.sac.alpha());
+            if let (Representation::Rili(_), Representation::Rili(_)) = (&a.rep, &b.rep) {
+                let history: Vec<Interaction> =
+                    a.memory().iter().take(4).map(|(_, i)| i.clone()).collect();
+                let latent = |x: &Agent| x.latent(&history, &mut SeededRng::seed_from_u64(2));
+                assert_eq!(latent(&a), latent(&b));
+            }
+        }
+    }
+
+    #[test]
+    fn more_critic_steps_change_the_update_but_not_the_count() {
+        let (mut one, mut r1) = filled(Method::Sac, small(), 60);
+        let (mut two, mut r2) = filled(Method::Sac, small().with_critic_updates(2), 60);
+        one.update(&mut r1).unwrap();
+        two.update(&mut r2).unwrap();
+        assert_eq!((one.updates(), two.updates()), (1, 1));
+        let (l1, l2) = (one.update(&mut r1).unwrap(), two.update(&mut r2).unwrap());
+        assert_ne!(l1.sac.critic, l2.sac.critic);
+    }
+
+    #[test]
+    fn layer_normalisation_changes_only_the_critics() {
+        let (a, _) = filled(Method::Sac, small(), 1);
+        let (b, _) = filled(Method::Sac, small().with_critic_layer_norm(true), 1);
+        // The same actor for the same seed; the critics carry norms besides.
+        let mut rng = SeededRng::seed_from_u64(1);
+        let act = |x: &Agent, rng: &mut SeededRng| {
+            x.act(&[0.3, -0.2], &[], &[], super::super::Mode::Greedy, rng)
+        };
+        assert_eq!(act(&a, &mut rng), act(&b, &mut rng));
+        assert!(b.sac.critics.num_params() > a.sac.critics.num_params());
+    }
+}
