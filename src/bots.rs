@@ -74,6 +74,8 @@ pub struct BotConfig {
     pub retry_for: Duration,
     /// With the `reload` fault: re-read the state after every this many interactions.
     pub reload_every: i64,
+    /// Counts every acknowledged interaction, for a progress display (optional).
+    pub progress: Option<std::sync::Arc<std::sync::atomic::AtomicU64>>,
 }
 
 /// What one bot did.
@@ -254,7 +256,7 @@ async fn play(
         )
         .await?;
     let mut mem = Memory::default();
-    let (mut robot_final, mut robot_pick) = (None, None);
+    let (mut robot_final, mut robot_pick, mut caught) = (None, None, false);
     let mut stalled_in = None;
     loop {
         match state["phase"].as_str().unwrap_or("") {
@@ -273,6 +275,7 @@ async fn play(
                     )
                     .await?;
                 mem = Memory::default();
+                caught = false;
                 continue;
             }
             "block1" | "block2" => {}
@@ -314,7 +317,7 @@ async fn play(
             if mem.theta.is_none() {
                 mem.theta = state["previous_theta"].as_f64().map(|t| t as f32);
             }
-            let t = policy::next_theta(&policy, &mut mem, robot_final, max, &mut rng);
+            let t = policy::next_theta(&policy, &mut mem, robot_final, caught, max, &mut rng);
             body["theta"] = json!(t);
             t as f64
         } else {
@@ -351,6 +354,9 @@ async fn play(
             k,
             answer["result"]["theta"].as_f64().unwrap_or(choice),
         ));
+        if let Some(p) = &config.progress {
+            p.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
         let path_pts = answer["result"]["path"]
             .as_array()
             .cloned()
@@ -359,6 +365,7 @@ async fn play(
             .last()
             .and_then(|p| Some([p[0].as_f64()? as f32, p[1].as_f64()? as f32]));
         robot_pick = answer["result"]["robot_block"].as_u64().map(|b| b as usize);
+        caught = answer["result"]["caught"].as_bool().unwrap_or(false);
         state = answer["state"].clone();
         if has(Fault::Reload) && k % config.reload_every.max(1) == 0 {
             state = client

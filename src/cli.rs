@@ -4,6 +4,7 @@ pub mod analyze;
 pub mod bench;
 pub mod bench_serve;
 pub mod bots;
+pub mod dryrun;
 pub mod experiment;
 pub mod export;
 pub mod pretrain;
@@ -35,6 +36,8 @@ pub enum Command {
     Pretrain(pretrain::Opts),
     /// Run simulated participants against a server, with a report.
     Bots(bots::Opts),
+    /// One of the paper's user studies played by simulated people, end to end, with figures.
+    Dryrun(dryrun::Opts),
     /// Time the learning update.
     Bench(bench::Opts),
     /// Statistics for experimenters who bring their own data.
@@ -53,6 +56,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Experiment(opts) => experiment::run(opts),
         Command::Bench(opts) => bench::run(opts),
         Command::Bots(opts) => bots::run(opts),
+        Command::Dryrun(opts) => dryrun::run(opts),
         Command::Pretrain(opts) => pretrain::run(opts),
         Command::Stats(opts) => stats::run(opts),
         Command::Export(opts) => export::run(opts),

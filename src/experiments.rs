@@ -125,6 +125,8 @@ pub struct Selection {
     pub methods: Vec<Method>,
     /// Only these seeds (all when empty).
     pub seeds: Vec<u64>,
+    /// Only these variants (all when empty).
+    pub variants: Vec<String>,
 }
 
 impl Selection {
@@ -148,6 +150,12 @@ impl Selection {
             .filter(|r| self.envs.is_empty() || self.envs.contains(&r.env))
             .filter(|r| self.methods.is_empty() || self.methods.contains(&r.method))
             .filter(|r| self.seeds.is_empty() || self.seeds.contains(&r.seed))
+            .filter(|r| {
+                self.variants.is_empty()
+                    || r.variant
+                        .as_ref()
+                        .is_some_and(|v| self.variants.contains(v))
+            })
             .collect();
         if runs.is_empty() {
             bail!(

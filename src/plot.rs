@@ -279,8 +279,15 @@ where
             .flat_map(|(v, e)| [v - e, v + e, 0.0])
             .collect::<Vec<_>>()
     });
-    // Room below for the legend, which sits in the lower right under the (negative) bars.
-    let (y0, y1) = padded(values, 0.3, 0.05);
+    // Room for the legend where the bars are not: above positive bars, below negative ones.
+    let values: Vec<f64> = values.collect();
+    let negative = values.iter().filter(|v| v.is_finite()).all(|v| *v <= 0.0);
+    let (y0, y1) = if negative {
+        padded(values.into_iter(), 0.3, 0.05)
+    } else {
+        let (_, hi) = padded(values.into_iter(), 0.0, 0.35);
+        (0.0, hi)
+    };
     let mut chart = ChartBuilder::on(&root)
         .caption(&c.title, ("sans-serif", 24))
         .margin(16)
@@ -343,7 +350,11 @@ where
         .label_font(("sans-serif", 16))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.5))
-        .position(SeriesLabelPosition::LowerRight)
+        .position(if negative {
+            SeriesLabelPosition::LowerRight
+        } else {
+            SeriesLabelPosition::UpperRight
+        })
         .draw()
         .map_err(err)?;
     root.present().map_err(err)?;

@@ -370,12 +370,19 @@
     return el(
       "span",
       { class: "robot-badge" },
-      el("span", { class: "swatch", style: "background:" + safeColor(robot.color) }),
+      swatch(robot.color),
       robot.label,
     );
   }
 
-  // A colour from the server goes into a style attribute: accept only plain colour syntax.
+  // Set through the CSSOM, which the Content-Security-Policy allows; a style attribute it blocks.
+  function swatch(color) {
+    const node = el("span", { class: "swatch" });
+    node.style.background = safeColor(color);
+    return node;
+  }
+
+  // A colour from the server: accept only plain colour syntax.
   function safeColor(c) {
     return typeof c === "string" && /^(#[0-9a-fA-F]{3,8}|[a-zA-Z]{3,20})$/.test(c) ? c : "#555";
   }

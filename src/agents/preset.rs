@@ -4,8 +4,8 @@ use std::fmt;
 
 use super::AgentConfig;
 
-/// The named sets of hyper-parameters: the paper's, and the `fast` one that learns in fewer
-/// interactions (see docs/fast.md for how it was chosen).
+/// The named sets of hyper-parameters: the paper's, and the `fast` one meant to learn in fewer
+/// interactions (docs/fast.md: its values and how far they are measured).
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
 )]
@@ -13,7 +13,7 @@ use super::AgentConfig;
 pub enum Preset {
     /// The paper's settings (`spec/agents.md`), bit for bit.
     Paper,
-    /// Settings that learn in fewer interactions (docs/fast.md).
+    /// Settings meant to learn in fewer interactions (docs/fast.md).
     Fast,
 }
 
@@ -33,7 +33,8 @@ impl Preset {
     pub fn config(self) -> AgentConfig {
         match self {
             Self::Paper => AgentConfig::new(),
-            // Chosen from the fast experiment's ablation (docs/fast.md).
+            // The scalings and learned α of docs/fast.md; the fast experiment's ablation is
+            // what decides them.
             Self::Fast => AgentConfig::new()
                 .with_rep_reward_scale(0.01)
                 .with_sac_reward_scale(0.01)

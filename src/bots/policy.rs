@@ -10,6 +10,36 @@ use crate::envs::circle::{self, CircleDynamics};
 use crate::envs::circle_ood::OodRule;
 use crate::envs::tag::clamp_arc;
 
+/// How a tag evader like the paper's players hides: adversarial rules of its own.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Evader {
+    /// Hides on the allowed arc as far as it can from where the robot ended last time.
+    Away,
+    /// Keeps one strategy of [`STRATEGIES`] until caught [`CAUGHT_LIMIT`] times with it, then
+    /// switches to another one.
+    Stubborn,
+}
+
+/// The strategies a stubborn evader keeps: steps along the circle (counter-clockwise
+/// positive), staying put, and running away from the robot (`None`).
+pub const STRATEGIES: [Option<f32>; 6] = [
+    Some(PI / 4.0),
+    Some(-PI / 4.0),
+    Some(PI / 2.0),
+    Some(-PI / 2.0),
+    Some(0.0),
+    None,
+];
+
+/// Times a stubborn evader is caught with one strategy before it changes it.
+pub const CAUGHT_LIMIT: u32 = 3;
+
+/// Standard deviation of the hiding angle of `noisy-…` evaders, radians.
+pub const EVADER_NOISE: f32 = 0.3;
+
+/// The slips of people's block rules: a share drawn per bot in this range picks at random.
+pub const SLIPS: std::ops::Range<f64> = 0.10..0.20;
+
 /// A bot's rule, as named on the command line.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Policy {
@@ -22,8 +52,14 @@ pub enum Policy {
     /// Blocks: `competitive`, `collaborative`, `independent`, `ends-inward`, `random`, or
     /// `noisy-NAME` (NAME with a 20% chance of a random pick).
     Blocks(BlockPartner),
+    /// Tag: an adversarial evader (`away`, `stubborn`), with Gaussian noise on its hiding angle
+    /// (`noisy-away`, `noisy-stubborn`).
+    Evader(Evader, bool),
     /// One of the rules of the study's game, drawn per bot.
     Mixed,
+    /// A population like the paper's people, drawn per bot: tag, adversarial evaders (half of
+    /// them noisy); blocks, one persistent personal rule each, with 10–20% slips.
+    People,
 }
 
 /// The noise of `noisy-…` policies.
@@ -34,10 +70,14 @@ impl Policy {
     pub fn parse(s: &str) -> Result<Policy, String> {
         let blocks = |name: &str| match name {
             "competitive" => Some(BlockPartner::Competitive),
-            "collaborative" => Some(BlockPartner::Collaborative),
-            "independent" => Some(BlockPartner::Independent),
+            "collaborative" | "copy-robot" => Some(BlockPartner::Collaborative),
+            "independent" | "in-order" => Some(BlockPartner::Independent),
             "ends-inward" => Some(BlockPartner::EndsInward),
             "random" => Some(BlockPartner::Random),
+            "reverse-order" => Some(BlockPartner::Reverse),
+            // A fixed choice for the named rule; `people` draws the blocks per bot.
+            "favourite-pair" => Some(BlockPartner::Pair(1, 3)),
+            "avoid-robot" => Some(BlockPartner::Avoid(2, 0)),
             _ => None,
         };
         let p = match s {
@@ -49,6 +89,11 @@ impl Policy {
             }
             "circle-n" => Policy::CircleN,
             "mixed" => Policy::Mixed,
+            "people" => Policy::People,
+            "away" => Policy::Evader(Evader::Away, false),
+            "stubborn" => Policy::Evader(Evader::Stubborn, false),
+            "noisy-away" => Policy::Evader(Evader::Away, true),
+            "noisy-stubborn" => Policy::Evader(Evader::Stubborn, true),
             _ => {
                 if let Some(b) = blocks(s) {
                     Policy::Blocks(b)
@@ -56,8 +101,10 @@ impl Policy {
                     Policy::Blocks(BlockPartner::Noisy(Box::new(b), NOISE))
                 } else {
                     return Err(format!(
-                        "unknown policy {s:?}: circle1-4, circle-n, new1-4 (tag); competitive, collaborative, \
-                         independent, ends-inward, random, noisy-NAME (blocks); or mixed"
+                        "unknown policy {s:?}: circle1-4, circle-n, new1-4, away, stubborn, noisy-away, \
+                         noisy-stubborn (tag); competitive, collaborative (copy-robot), independent \
+                         (in-order), reverse-order, favourite-pair, avoid-robot, ends-inward, random, \
+                         noisy-NAME (blocks); mixed or people (either)"
                     ));
                 }
             }
@@ -68,14 +115,19 @@ impl Policy {
     /// True when the policy plays the game `game` (`tag` or `blocks`).
     pub fn fits(&self, game: &str) -> bool {
         match self {
-            Policy::Circle(_) | Policy::CircleN | Policy::Ood(_) => game == "tag",
+            Policy::Circle(_) | Policy::CircleN | Policy::Ood(_) | Policy::Evader(..) => {
+                game == "tag"
+            }
             Policy::Blocks(_) => game == "blocks",
-            Policy::Mixed => true,
+            Policy::Mixed | Policy::People => true,
         }
     }
 
     /// A concrete policy for one bot: `mixed` draws one of the game's rules.
     pub fn for_bot(&self, game: &str, rng: &mut SeededRng) -> Policy {
+        if *self == Policy::People {
+            return people(game, rng);
+        }
         if *self != Policy::Mixed {
             return self.clone();
         }
@@ -103,6 +155,33 @@ impl Policy {
     }
 }
 
+/// One of the paper-like people of [`Policy::People`].
+fn people(game: &str, rng: &mut SeededRng) -> Policy {
+    if game == "tag" {
+        let kind = [Evader::Away, Evader::Stubborn][rng.random_range(0..2)];
+        return Policy::Evader(kind, rng.random_bool(0.5));
+    }
+    let two = |rng: &mut SeededRng| {
+        let a = rng.random_range(0..N_BLOCKS);
+        let b = (a + rng.random_range(1..N_BLOCKS)) % N_BLOCKS;
+        (a, b)
+    };
+    let rule = match rng.random_range(0..5) {
+        0 => BlockPartner::Independent,
+        1 => BlockPartner::Reverse,
+        2 => {
+            let (a, b) = two(rng);
+            BlockPartner::Pair(a, b)
+        }
+        3 => BlockPartner::Collaborative,
+        _ => {
+            let (a, b) = two(rng);
+            BlockPartner::Avoid(a, b)
+        }
+    };
+    Policy::Blocks(BlockPartner::Noisy(Box::new(rule), rng.random_range(SLIPS)))
+}
+
 /// A bot's memory between interactions of a block.
 #[derive(Clone, Debug, Default)]
 pub struct Memory {
@@ -114,13 +193,19 @@ pub struct Memory {
     pub position: usize,
     /// Blocks: the last block picked.
     pub block: Option<usize>,
+    /// Tag, stubborn evaders: the strategy kept (an index into [`STRATEGIES`]).
+    pub strategy: Option<usize>,
+    /// Tag, stubborn evaders: times caught with the strategy kept.
+    pub caught: u32,
 }
 
-/// The next tag choice: the rule applied to where the robot ended, within the allowed arc.
+/// The next tag choice: the rule applied to where the robot ended (and whether it caught the
+/// bot), within the allowed arc.
 pub fn next_theta(
     p: &Policy,
     mem: &mut Memory,
     robot_final: Option<[f32; 2]>,
+    caught: bool,
     max_step: f32,
     rng: &mut SeededRng,
 ) -> f32 {
@@ -130,7 +215,39 @@ pub fn next_theta(
         return t;
     };
     let ego = robot_final.unwrap_or(circle::HOME);
+    let away = circle::angle_of(&ego) + PI;
     let wanted = match p {
+        Policy::Evader(kind, noisy) => {
+            let planned = match kind {
+                Evader::Away => away,
+                Evader::Stubborn => {
+                    let k = *mem
+                        .strategy
+                        .get_or_insert_with(|| rng.random_range(0..STRATEGIES.len()));
+                    let k = if caught {
+                        mem.caught += 1;
+                        if mem.caught >= CAUGHT_LIMIT {
+                            mem.caught = 0;
+                            let other =
+                                (k + rng.random_range(1..STRATEGIES.len())) % STRATEGIES.len();
+                            mem.strategy = Some(other);
+                            other
+                        } else {
+                            k
+                        }
+                    } else {
+                        k
+                    };
+                    STRATEGIES[k].map_or(away, |step| prev + step)
+                }
+            };
+            if *noisy {
+                let n: f32 = rng.sample(rand_distr::StandardNormal);
+                planned + EVADER_NOISE * n
+            } else {
+                planned
+            }
+        }
         Policy::Circle(d) => d.next_theta(prev, &ego),
         Policy::CircleN => {
             let s = *mem
@@ -139,7 +256,7 @@ pub fn next_theta(
             prev + s
         }
         Policy::Ood(rule) => rule.next_theta(prev, &ego, rng),
-        Policy::Blocks(_) | Policy::Mixed => prev,
+        Policy::Blocks(_) | Policy::Mixed | Policy::People => prev,
     };
     let t = circle::wrap(clamp_arc(prev, circle::wrap(wanted), max_step));
     mem.theta = Some(t);
@@ -160,13 +277,22 @@ pub fn next_block(
         (Some(_), Some(pick)) => partner.next_block(&mut mem.position, pick, rng),
         _ => {
             mem.position = 0;
-            partner
-                .cycle()
-                .map_or_else(|| rng.random_range(0..N_BLOCKS), |c| c[0])
+            first_block(partner, rng)
         }
     };
     mem.block = Some(b);
     b
+}
+
+/// A rule's first pick of a block, before the robot has picked.
+fn first_block(partner: &BlockPartner, rng: &mut SeededRng) -> usize {
+    match partner {
+        BlockPartner::Pair(a, _) | BlockPartner::Avoid(a, _) => *a,
+        BlockPartner::Noisy(inner, _) => first_block(inner, rng),
+        p => p
+            .cycle()
+            .map_or_else(|| rng.random_range(0..N_BLOCKS), |c| c[0]),
+    }
 }
 
 #[cfg(test)]
@@ -176,9 +302,29 @@ mod tests {
 
     #[test]
     fn every_named_policy_parses_and_fits_its_game() {
-        for name in ["circle1", "circle4", "circle-n", "new1", "new4"] {
+        for name in [
+            "circle1",
+            "circle4",
+            "circle-n",
+            "new1",
+            "new4",
+            "away",
+            "stubborn",
+            "noisy-away",
+            "noisy-stubborn",
+        ] {
             assert!(Policy::parse(name).unwrap().fits("tag"), "{name}");
         }
+        for name in [
+            "in-order",
+            "reverse-order",
+            "favourite-pair",
+            "copy-robot",
+            "avoid-robot",
+        ] {
+            assert!(Policy::parse(name).unwrap().fits("blocks"), "{name}");
+        }
+        assert!(Policy::parse("people").unwrap().fits("tag"));
         for name in [
             "competitive",
             "collaborative",
@@ -200,13 +346,22 @@ mod tests {
     #[test]
     fn tag_bots_stay_within_the_arc() {
         let mut rng = SeededRng::seed_from_u64(1);
-        for name in ["circle1", "circle4", "circle-n", "new2", "new3", "new4"] {
+        for name in [
+            "circle1",
+            "circle4",
+            "circle-n",
+            "new2",
+            "new3",
+            "new4",
+            "away",
+            "noisy-stubborn",
+        ] {
             let p = Policy::parse(name).unwrap();
             let mut mem = Memory::default();
-            let mut prev = next_theta(&p, &mut mem, None, PI / 2.0, &mut rng);
+            let mut prev = next_theta(&p, &mut mem, None, false, PI / 2.0, &mut rng);
             for _ in 0..50 {
                 let robot = [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)];
-                let t = next_theta(&p, &mut mem, Some(robot), PI / 2.0, &mut rng);
+                let t = next_theta(&p, &mut mem, Some(robot), false, PI / 2.0, &mut rng);
                 assert!(
                     crate::study::game::arc(prev, t) <= PI / 2.0 + 1e-4,
                     "{name}"
@@ -225,5 +380,104 @@ mod tests {
         assert_eq!(next_block(&p, &mut mem, Some(3), &mut rng), 3);
         let c = Policy::parse("competitive").unwrap();
         assert_eq!(next_block(&c, &mut mem, Some(0), &mut rng), 4);
+    }
+
+    /// Plays `n` tag rounds against a robot that always ends at `robot`, catching when asked.
+    fn evade(name: &str, robot: [f32; 2], caught: &dyn Fn(usize) -> bool, n: usize) -> Vec<f32> {
+        let p = Policy::parse(name).unwrap();
+        let mut mem = Memory::default();
+        let mut rng = SeededRng::seed_from_u64(4);
+        let mut out = vec![next_theta(&p, &mut mem, None, false, PI, &mut rng)];
+        for i in 0..n {
+            out.push(next_theta(
+                &p,
+                &mut mem,
+                Some(robot),
+                caught(i),
+                PI,
+                &mut rng,
+            ));
+        }
+        out
+    }
+
+    #[test]
+    fn an_away_evader_hides_opposite_the_robots_last_place() {
+        // The robot ends at (0, 1): the far side of the circle is θ = 3π/2.
+        for t in &evade("away", [0.0, 1.0], &|_| false, 5)[1..] {
+            assert!((t - 3.0 * PI / 2.0).abs() < 1e-4, "{t}");
+        }
+        // Noisy, it scatters around that place.
+        let noisy = evade("noisy-away", [0.0, 1.0], &|_| false, 400);
+        let off: Vec<f32> = noisy[1..].iter().map(|t| t - 3.0 * PI / 2.0).collect();
+        let mean = off.iter().sum::<f32>() / off.len() as f32;
+        let sd = (off.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / off.len() as f32).sqrt();
+        assert!(
+            mean.abs() < 0.05 && (sd - EVADER_NOISE).abs() < 0.05,
+            "{mean} {sd}"
+        );
+    }
+
+    #[test]
+    fn a_stubborn_evader_keeps_its_strategy_until_caught_three_times() {
+        let p = Policy::parse("stubborn").unwrap();
+        let mut mem = Memory::default();
+        let mut rng = SeededRng::seed_from_u64(9);
+        next_theta(&p, &mut mem, None, false, PI, &mut rng);
+        next_theta(&p, &mut mem, Some([0.5, 0.0]), false, PI, &mut rng);
+        let first = mem.strategy.unwrap();
+        for _ in 0..10 {
+            next_theta(&p, &mut mem, Some([0.5, 0.0]), false, PI, &mut rng);
+            assert_eq!(mem.strategy, Some(first), "not caught: no change");
+        }
+        for k in 1..CAUGHT_LIMIT {
+            next_theta(&p, &mut mem, Some([0.5, 0.0]), true, PI, &mut rng);
+            assert_eq!((mem.strategy, mem.caught), (Some(first), k));
+        }
+        next_theta(&p, &mut mem, Some([0.5, 0.0]), true, PI, &mut rng);
+        assert_ne!(
+            mem.strategy,
+            Some(first),
+            "caught three times: a new strategy"
+        );
+        assert_eq!(mem.caught, 0);
+    }
+
+    #[test]
+    fn persistent_block_rules_follow_their_rule_and_people_slip_now_and_then() {
+        let run = |name: &str, robot: usize| -> Vec<usize> {
+            let p = Policy::parse(name).unwrap();
+            let mut mem = Memory::default();
+            let mut rng = SeededRng::seed_from_u64(2);
+            let mut out = vec![next_block(&p, &mut mem, None, &mut rng)];
+            for _ in 0..6 {
+                out.push(next_block(&p, &mut mem, Some(robot), &mut rng));
+            }
+            out
+        };
+        assert_eq!(run("in-order", 0), [0, 1, 2, 3, 4, 0, 1]);
+        assert_eq!(run("reverse-order", 0), [4, 3, 2, 1, 0, 4, 3]);
+        assert_eq!(run("favourite-pair", 0), [1, 3, 1, 3, 1, 3, 1]);
+        assert_eq!(run("copy-robot", 4)[1..], [4; 6]);
+        // The favourite block (2) unless the robot took it, then the second favourite (0).
+        assert_eq!(run("avoid-robot", 1)[1..], [2; 6]);
+        assert_eq!(run("avoid-robot", 2)[1..], [0; 6]);
+
+        let mut rng = SeededRng::seed_from_u64(5);
+        for _ in 0..50 {
+            let Policy::Blocks(BlockPartner::Noisy(rule, slips)) =
+                Policy::People.for_bot("blocks", &mut rng)
+            else {
+                panic!("people's block rules slip");
+            };
+            assert!(SLIPS.contains(&slips), "{slips}");
+            if let BlockPartner::Pair(a, b) | BlockPartner::Avoid(a, b) = *rule {
+                assert_ne!(a, b);
+            }
+        }
+        assert!(matches!(
+            Policy::People.for_bot("tag", &mut rng),
+            Policy::Evader(..)
+        ));
     }
 }

@@ -134,6 +134,7 @@ pub async fn run(
         },
         retry_for: Duration::from_secs(30),
         reload_every: 1,
+        progress: None,
     };
     let (outcomes, mut timings, wall_s) = crate::bots::run(&bots).await?;
     let failed: Vec<_> = outcomes.iter().filter_map(|o| o.error.clone()).collect();

@@ -88,6 +88,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         faults: opts.faults.0.clone(),
         retry_for: Duration::from_secs(opts.retry_s),
         reload_every: 3,
+        progress: None,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

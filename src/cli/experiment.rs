@@ -108,6 +108,9 @@ pub struct RunOpts {
     /// Only runs with these seeds (repeat or separate with commas).
     #[arg(long = "seed", value_delimiter = ',')]
     pub only_seeds: Vec<u64>,
+    /// Only runs of these variants, as `list` names them (`p05`, `n20`, `auto-alpha`, …).
+    #[arg(long = "variant", value_delimiter = ',')]
+    pub variants: Vec<String>,
 }
 
 /// Options of `rili experiment report`.
@@ -206,6 +209,7 @@ fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
         envs: opts.envs,
         methods: opts.methods,
         seeds: opts.only_seeds,
+        variants: opts.variants,
     };
     let runs = selection.of(&plan)?;
     experiments::prepare(&opts.out, &plan)?;

@@ -38,39 +38,54 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         .build()?;
     runtime.block_on(async {
         let (pool, study) = open_study(&opts.data_dir, &opts.study).await?;
-        std::fs::create_dir_all(&opts.out).with_context(|| {
-            format!("--out {}: cannot create the directory", opts.out.display())
-        })?;
-        // One read transaction: the four files are one snapshot even while the server writes.
-        let mut tx = pool.begin().await?;
-        let ext = opts.format.extension();
-        let (fmt, bots) = (opts.format, opts.include_bots);
-        for name in [
-            "interactions",
-            "participants",
-            "participants_external",
-            "paired",
-        ] {
-            let path = opts.out.join(format!("{name}.{ext}"));
-            let file = File::create(&path)
-                .with_context(|| format!("--out: cannot write {}", path.display()))?;
-            let out = BufWriter::new(file);
-            let db = &mut *tx;
-            let rows = match name {
-                "interactions" => export::interactions(db, &study, bots, fmt, out).await,
-                "participants" => export::participants(db, &study, bots, fmt, out).await,
-                "participants_external" => {
-                    export::participants_external(db, &study, bots, fmt, out).await
-                }
-                _ => export::paired(db, &study, bots, fmt, out).await,
-            }
-            .with_context(|| format!("writing {}", path.display()))?;
+        let written = write_all(&pool, &study, &opts.out, opts.format, opts.include_bots).await;
+        pool.close().await;
+        for (path, rows) in written? {
             println!("{}: {rows} rows", path.display());
         }
-        tx.rollback().await?;
-        pool.close().await;
         Ok(())
     })
+}
+
+/// The four exports of `study` into the directory `out` (created if needed), from one read
+/// transaction so that they are one snapshot even while the server writes; returns each file
+/// with its rows.
+pub async fn write_all(
+    pool: &SqlitePool,
+    study: &StudyRow,
+    out: &Path,
+    format: Format,
+    include_bots: bool,
+) -> anyhow::Result<Vec<(PathBuf, u64)>> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
+    let mut tx = pool.begin().await?;
+    let ext = format.extension();
+    let mut written = Vec::new();
+    for name in [
+        "interactions",
+        "participants",
+        "participants_external",
+        "paired",
+    ] {
+        let path = out.join(format!("{name}.{ext}"));
+        let file = File::create(&path)
+            .with_context(|| format!("--out: cannot write {}", path.display()))?;
+        let w = BufWriter::new(file);
+        let db = &mut *tx;
+        let rows = match name {
+            "interactions" => export::interactions(db, study, include_bots, format, w).await,
+            "participants" => export::participants(db, study, include_bots, format, w).await,
+            "participants_external" => {
+                export::participants_external(db, study, include_bots, format, w).await
+            }
+            _ => export::paired(db, study, include_bots, format, w).await,
+        }
+        .with_context(|| format!("writing {}", path.display()))?;
+        written.push((path, rows));
+    }
+    tx.rollback().await?;
+    Ok(written)
 }
 
 /// Opens the database of a data directory (never creating one) and finds a study in it.

@@ -21,6 +21,66 @@ pub struct Opts {
 pub enum Test {
     /// Wilcoxon signed-rank test on paired columns x and y (SciPy's defaults, two-sided).
     Wilcoxon(WilcoxonOpts),
+    /// The paper's PAC-Bayes bound on a frozen agent's expected cost over a population.
+    Bound(BoundOpts),
+}
+
+/// Options of `rili stats bound`.
+#[derive(Debug, clap::Args)]
+pub struct BoundOpts {
+    /// The mean normalised cost measured with the N partners, in [0, 1].
+    #[arg(long, allow_negative_numbers = true, value_parser = super::probability)]
+    pub cost: f64,
+    /// The KL divergence between the latent posterior and its prior (at least 0).
+    #[arg(long, allow_negative_numbers = true, value_parser = non_negative)]
+    pub kl: f64,
+    /// The partners the cost was measured with (at least 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub n: u64,
+    /// The bound holds with probability at least 1 − δ; δ in (0, 1).
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true, value_parser = open_unit)]
+    pub delta: f64,
+    /// Print one JSON object instead of a line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn non_negative(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} is negative"))
+    }
+}
+
+fn open_unit(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v < 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is outside (0, 1)"))
+    }
+}
+
+fn run_bound(opts: BoundOpts) -> anyhow::Result<()> {
+    let bound = crate::stats::bound::pac_bayes_bound(opts.cost, opts.kl, opts.n as f64, opts.delta);
+    if opts.json {
+        let json = serde_json::json!({
+            "cost": opts.cost, "kl": opts.kl, "n": opts.n, "delta": opts.delta, "bound": bound,
+        });
+        println!("{json}");
+    } else {
+        println!(
+            "With probability at least {}, the expected cost over the population is at most {bound:.4} \
+             (measured {} over {} partners, KL {}).",
+            1.0 - opts.delta,
+            opts.cost,
+            opts.n,
+            opts.kl
+        );
+    }
+    Ok(())
 }
 
 /// Options of `rili stats wilcoxon`.
@@ -38,6 +98,7 @@ pub struct WilcoxonOpts {
 pub fn run(opts: Opts) -> anyhow::Result<()> {
     match opts.test {
         Test::Wilcoxon(opts) => run_wilcoxon(opts),
+        Test::Bound(opts) => run_bound(opts),
     }
 }
 

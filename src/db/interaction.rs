@@ -188,3 +188,40 @@ pub async fn for_replay(
     .fetch_all(db)
     .await
 }
+
+/// One interaction of a study as the dry run's figures show it.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct PlayedRow {
+    /// The participant's code.
+    pub participant: String,
+    /// The participant's order of the robots (`AB`, `BA`).
+    pub arm: Option<String>,
+    /// `rili` or `lili`.
+    pub method: String,
+    /// 1-based within the block.
+    pub idx: i64,
+    /// Tag: final distance.
+    pub distance: Option<f64>,
+    /// Tag: caught.
+    pub caught: Option<bool>,
+    /// Blocks: the robot's block.
+    pub robot_block: Option<i64>,
+    /// Blocks: the participant's block.
+    pub human_block: Option<i64>,
+    /// Blocks: the two matched.
+    pub matched: Option<bool>,
+}
+
+/// Every non-practice interaction of a study in storage order (participants in the order they
+/// played), bots included, excluded participants left out.
+pub async fn played(db: impl SqliteExecutor<'_>, study_id: i64) -> sqlx::Result<Vec<PlayedRow>> {
+    sqlx::query_as(
+        "select p.code as participant, p.arm, i.method, i.idx, i.distance, i.caught, \
+         i.robot_block, i.human_block, i.matched \
+         from interaction i join participant p on p.id = i.participant_id \
+         where i.study_id = ? and i.practice = 0 and p.excluded = 0 order by i.id",
+    )
+    .bind(study_id)
+    .fetch_all(db)
+    .await
+}

@@ -17,6 +17,8 @@ pub const BONUS_BLOCK: usize = 4;
 pub const INDEPENDENT_CYCLE: [usize; N_BLOCKS] = [0, 1, 2, 3, 4];
 /// The order of the ends-inward partner's cycle.
 pub const ENDS_INWARD_CYCLE: [usize; N_BLOCKS] = [0, 4, 1, 3, 2];
+/// The reverse-order partner's cycle.
+pub const REVERSE_CYCLE: [usize; N_BLOCKS] = [4, 3, 2, 1, 0];
 
 /// The position of block `k`: (−1.0 + 0.5·k, 1.0).
 pub fn block(k: usize) -> [f32; 2] {
@@ -64,6 +66,12 @@ pub enum BlockPartner {
     Random,
     /// Follows the inner partner, but with probability ε picks uniformly at random instead.
     Noisy(Box<BlockPartner>, f64),
+    /// Cycles 4, 3, 2, 1, 0, 4, … ignoring the robot.
+    Reverse,
+    /// Alternates between two favourite blocks, ignoring the robot.
+    Pair(usize, usize),
+    /// Picks a favourite block unless the robot picked it last, then a second favourite.
+    Avoid(usize, usize),
 }
 
 impl BlockPartner {
@@ -94,6 +102,9 @@ impl BlockPartner {
             Self::Independent => 2,
             Self::EndsInward => 3,
             Self::Random => 4,
+            Self::Reverse => 5,
+            Self::Pair(..) => 6,
+            Self::Avoid(..) => 7,
             Self::Noisy(inner, _) => 10 + inner.id(),
         }
     }
@@ -103,8 +114,13 @@ impl BlockPartner {
         match self {
             Self::Independent => Some(&INDEPENDENT_CYCLE),
             Self::EndsInward => Some(&ENDS_INWARD_CYCLE),
+            Self::Reverse => Some(&REVERSE_CYCLE),
             Self::Noisy(inner, _) => inner.cycle(),
-            Self::Competitive | Self::Collaborative | Self::Random => None,
+            Self::Competitive
+            | Self::Collaborative
+            | Self::Random
+            | Self::Pair(..)
+            | Self::Avoid(..) => None,
         }
     }
 
@@ -128,10 +144,21 @@ impl BlockPartner {
         match self {
             Self::Competitive => farthest(robot_pick),
             Self::Collaborative => robot_pick,
-            Self::Independent | Self::EndsInward => {
+            Self::Independent | Self::EndsInward | Self::Reverse => {
                 let cycle = self.cycle().unwrap_or(&INDEPENDENT_CYCLE);
                 *position = (*position + 1) % N_BLOCKS;
                 cycle[*position]
+            }
+            Self::Pair(a, b) => {
+                *position = (*position + 1) % 2;
+                [*a, *b][*position]
+            }
+            Self::Avoid(first, second) => {
+                if robot_pick == *first {
+                    *second
+                } else {
+                    *first
+                }
             }
             Self::Random => rng.random_range(0..N_BLOCKS),
             Self::Noisy(inner, epsilon) => {

@@ -146,14 +146,14 @@ impl Environment for CircleN {
                 }
             }
             Partners::Sequence { steps, every } => {
-                if self.played % every == 0 {
+                if self.played.is_multiple_of(*every) {
                     let k = (self.played / every) as usize % steps.len();
                     self.step = steps[k];
                     self.partner_id = k as u64;
                 }
             }
             Partners::Every(every) => {
-                if self.played % every == 0 {
+                if self.played.is_multiple_of(*every) {
                     self.step = random_step(rng);
                     self.partner_id += 1;
                 }

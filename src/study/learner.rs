@@ -73,6 +73,9 @@ pub struct LearnerStatus {
     pub updates: u64,
     /// Updates the schedule asks for so far.
     pub target_updates: u64,
+    /// Updates the robot still owes its schedule (0 in lockstep at each plan, or while it has
+    /// no window to learn from yet).
+    pub behind: u64,
     /// Interactions in the replay memory.
     pub replay: usize,
     /// Pretraining interactions done, of how many (when pretraining runs or ran).
@@ -107,6 +110,8 @@ struct Shared {
     planner: RwLock<Option<Arc<Planner>>>,
     status: Mutex<LearnerStatus>,
     sync: tokio::sync::watch::Sender<Sync>,
+    /// The thread's id for the scheduler (0 until it runs), to lift its priority on shutdown.
+    tid: std::sync::atomic::AtomicI64,
 }
 
 /// A handle on one learning agent (cheap to clone).
@@ -131,12 +136,19 @@ impl Learner {
                 ..LearnerStatus::default()
             }),
             sync: tokio::sync::watch::Sender::new(Sync::default()),
+            tid: std::sync::atomic::AtomicI64::new(0),
         });
         let method = opts.method;
         let worker = shared.clone();
         let thread = std::thread::Builder::new()
             .name(format!("learner-{}-{}", opts.game, method))
             .spawn(move || {
+                #[cfg(target_os = "linux")]
+                // SAFETY: gettid only reads the calling thread's id.
+                worker.tid.store(
+                    unsafe { libc::gettid() } as i64,
+                    std::sync::atomic::Ordering::SeqCst,
+                );
                 if !opts.lockstep {
                     yield_to_requests();
                 }
@@ -199,14 +211,44 @@ impl Learner {
 
     /// Stops the thread after saving a checkpoint; waits for both.
     pub fn shutdown(&self) -> anyhow::Result<()> {
+        let acked = self.ask_to_stop();
+        self.wait_stopped(acked, None).map(|_| ())
+    }
+
+    /// Asks the thread to save and stop, and lifts it from the idle priority it learns at
+    /// (where a busy machine would leave it no time to finish); returns where its
+    /// acknowledgement comes. Lifting needs the privilege to raise a priority (root); without
+    /// it the thread finishes at its own pace.
+    pub fn ask_to_stop(&self) -> Receiver<anyhow::Result<()>> {
         let (ack, done) = mpsc::channel();
-        if self.tx.send(Msg::Shutdown(ack)).is_ok() {
-            done.recv().unwrap_or(Ok(()))?;
-        }
+        let _ = self.tx.send(Msg::Shutdown(ack));
+        lift_priority(self.shared.tid.load(std::sync::atomic::Ordering::SeqCst));
+        done
+    }
+
+    /// Waits for the acknowledgement of [`Learner::ask_to_stop`] until `deadline` (forever
+    /// with `None`); true when the thread saved and stopped. A thread that misses the deadline
+    /// is left to the end of the process: its last checkpoint stands (every checkpoint is
+    /// written whole, to a temporary file renamed over the old one), and after a restart the
+    /// robot rebuilds its memory from the database and catches up on its schedule.
+    pub fn wait_stopped(
+        &self,
+        done: Receiver<anyhow::Result<()>>,
+        deadline: Option<Instant>,
+    ) -> anyhow::Result<bool> {
+        let answer = match deadline {
+            None => done.recv().ok(),
+            Some(d) => match done.recv_timeout(d.saturating_duration_since(Instant::now())) {
+                Ok(a) => Some(a),
+                Err(RecvTimeoutError::Timeout) => return Ok(false),
+                Err(RecvTimeoutError::Disconnected) => None,
+            },
+        };
+        answer.unwrap_or(Ok(()))?;
         if let Some(t) = self.thread.lock().expect("thread lock").take() {
             let _ = t.join();
         }
-        Ok(())
+        Ok(true)
     }
 }
 
@@ -322,6 +364,7 @@ fn run(opts: LearnerOptions, rx: &Receiver<Msg>, shared: &Shared) -> anyhow::Res
             let losses = agent.update(&mut rng);
             let mut s = shared.status.lock().expect("status lock");
             s.updates = agent.updates();
+            s.behind = behind_of(&agent);
             s.last_losses = losses.or(s.last_losses);
             drop(s);
             if agent.updates() % HORIZON as u64 == 0 || agent.updates() >= target(&agent) {
@@ -343,7 +386,17 @@ fn publish(agent: &Agent, shared: &Shared) {
     s.ready = true;
     s.updates = agent.updates();
     s.target_updates = target(agent);
+    s.behind = behind_of(agent);
     s.replay = agent.memory().len();
+}
+
+/// The updates the agent owes its schedule (none while it cannot learn yet).
+fn behind_of(agent: &Agent) -> u64 {
+    if agent.ready() {
+        target(agent).saturating_sub(agent.updates())
+    } else {
+        0
+    }
 }
 
 /// Pretrains on the study's simulated partners with the simulation's schedule; `None` when a
@@ -390,6 +443,21 @@ fn pretrain(
     save_memory(agent.memory(), &opts.pretraining_memory)
         .context("saving the pretraining memory")?;
     Ok(Some(agent))
+}
+
+/// Puts the thread `tid` back on the normal scheduling policy (see [`yield_to_requests`]);
+/// nothing when it is unknown, on other systems, or without the privilege.
+fn lift_priority(tid: i64) {
+    #[cfg(target_os = "linux")]
+    if tid > 0 {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: changes only the scheduling policy of one of this process's threads.
+        unsafe {
+            libc::sched_setscheduler(tid as libc::pid_t, libc::SCHED_OTHER, &param);
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = tid;
 }
 
 /// Lowers the calling thread's scheduling priority so that participants' requests, which wait

@@ -87,6 +87,8 @@ pub struct StudySummary {
     pub finished: Orders,
     /// Participants per phase.
     pub phases: std::collections::BTreeMap<String, usize>,
+    /// How the robots learn (the server's `--learning`): `background` or `lockstep`.
+    pub learning: crate::study::learner::LearningMode,
     /// The two robots' learning state.
     pub agents: Agents,
 }
@@ -138,6 +140,7 @@ pub async fn list_studies(
             bots: people.iter().filter(|p| p.is_bot).count(),
             finished,
             phases,
+            learning: state.options.learning,
             agents: Agents {
                 rili: status(crate::agents::Method::Rili),
                 lili: status(crate::agents::Method::Lili),

@@ -90,6 +90,8 @@ pub struct StudyView {
     pub per_method: i64,
     /// Open for new participants.
     pub open: bool,
+    /// How the robots learn.
+    pub learning: &'static str,
     /// Participants.
     pub people: Vec<PersonRow>,
     /// Finished per order.
@@ -197,6 +199,10 @@ pub async fn show_dashboard(
             more_plots,
             plot_svg: line_plot(&points, s.interactions_per_method),
             plot_title: title.to_string(),
+            learning: match state.options.learning {
+                crate::study::learner::LearningMode::Background => "background",
+                crate::study::learner::LearningMode::Lockstep => "lockstep",
+            },
             slug: s.slug,
             game: s.game,
             per_method: s.interactions_per_method,

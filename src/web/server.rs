@@ -53,6 +53,9 @@ pub struct ServerOptions {
     pub learning: LearningMode,
 }
 
+/// How long a stopping server waits for its robots to save their checkpoints.
+pub const LEARNERS_GRACE: Duration = Duration::from_secs(5);
+
 /// A running server.
 pub struct RunningServer {
     /// The address it listens on.
@@ -276,8 +279,17 @@ impl RunningServer {
                 .collect()
         };
         tokio::task::spawn_blocking(move || -> anyhow::Result<()> {
-            for l in learners {
-                l.shutdown()?;
+            // All robots are asked at once and get one deadline between them.
+            let asked: Vec<_> = learners.iter().map(|l| l.ask_to_stop()).collect();
+            let deadline = std::time::Instant::now() + LEARNERS_GRACE;
+            for (l, done) in learners.iter().zip(asked) {
+                if !l.wait_stopped(done, Some(deadline))? {
+                    tracing::warn!(
+                        "the {} robot did not save within {} s (a busy machine): its last checkpoint stands, and it catches up after a restart",
+                        l.method(),
+                        LEARNERS_GRACE.as_secs()
+                    );
+                }
             }
             Ok(())
         })

@@ -444,8 +444,9 @@ async fn make_plan(
         let learner = state.learner(study.id, method).ok_or_else(|| {
             ApiError::Internal(anyhow::anyhow!("no learner for study {}", study.slug))
         })?;
-        if state.config.lockstep {
-            // The robot plans only once it has done every update its schedule asks for.
+        if state.config.lockstep && learner.planner().is_some() {
+            // The robot plans only once it has done every update its schedule asks for (a
+            // robot still pretraining answers at once that it is not ready).
             learner.caught_up().await;
         }
         let Some(planner) = learner.planner() else {

@@ -203,6 +203,7 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
         faults: Vec::new(),
         retry_for: std::time::Duration::from_secs(10),
         reload_every: 3,
+        progress: None,
     };
     rili::bots::run(&cfg).await.unwrap();
     let get = |path: String, t: Option<String>| {

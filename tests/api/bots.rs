@@ -19,6 +19,7 @@ fn config(app: &TestApp, study: &str, faults: Vec<Fault>) -> BotConfig {
         faults,
         retry_for: Duration::from_secs(30),
         reload_every: 3,
+        progress: None,
     }
 }
 

@@ -7,4 +7,6 @@ mod bots;
 mod flow;
 mod headers;
 mod helpers;
+mod lockstep;
+mod overload;
 mod restart;

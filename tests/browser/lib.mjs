@@ -66,7 +66,7 @@ export async function run(outDir, prefix, play) {
       page,
       async shot(name) {
         const file = path.join(outDir, `${prefix}-${name}`);
-        await page.screenshot({ path: file, fullPage: true });
+        await page.screenshot({ path: file, fullPage: true, caret: "initial" });
         log("screenshot", file);
       },
       // Nothing on the page may name the methods behind the robots.
@@ -89,7 +89,7 @@ export async function run(outDir, prefix, play) {
     if (page) {
       const file = path.join(outDir, `${prefix}-failure.png`);
       try {
-        await page.screenshot({ path: file, fullPage: true });
+        await page.screenshot({ path: file, fullPage: true, caret: "initial" });
         console.error("[browser] screenshot of the failure:", file);
       } catch (_) {
         // the page may be gone

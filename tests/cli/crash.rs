@@ -2,63 +2,12 @@
 //! same data directory; the bots carry on, every acknowledged interaction is stored once, and
 //! the robots resume from their checkpoints.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rili::agents::Agent;
 
-const TOKEN: &str = "crash-test-admin-token";
-
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// Starts `rili serve` and waits until it says it serves.
-fn serve(port: u16, data: &std::path::Path) -> Killed {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_rili"))
-        .args([
-            "serve",
-            "--addr",
-            &format!("127.0.0.1:{port}"),
-            "--data-dir",
-            data.to_str().unwrap(),
-        ])
-        .args([
-            "--tag-interactions",
-            "100",
-            "--practice-interactions",
-            "0",
-            "--pretrain-interactions",
-            "60",
-        ])
-        .args(["--save-every-s", "1"])
-        .env("RILI_ADMIN_TOKEN", TOKEN)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let first = lines.next().expect("the server prints its URL").unwrap();
-    assert!(first.contains("rili is serving"), "{first}");
-    // Keep draining stdout so the server never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    Killed(child)
-}
+use crate::helpers::{TOKEN, free_port, serve};
 
 #[test]
 fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_is_stored_once() {

@@ -41,11 +41,13 @@ fn summary_without_time(dir: &Path) -> serde_json::Value {
     v
 }
 
+/// An experiment, its filters, the runs selected, the runs in its plan, and its figures.
+type Case<'a> = (&'a str, &'a [&'a str], usize, usize, &'a [&'a str]);
+
 #[test]
 fn every_experiment_runs_and_reports_at_a_tiny_size() {
     let root = tempfile::tempdir().unwrap();
-    // (experiment, filters, runs selected, runs in the plan, figures)
-    let cases: [(&str, &[&str], usize, usize, &[&str]); 5] = [
+    let cases: [Case; 5] = [
         (
             "coordinate",
             &["--method", "rili,oracle"],

@@ -1,7 +1,8 @@
 //! Running the binary and reading what it wrote.
 
+use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 /// Runs `rili` with `args`.
 pub fn rili(args: &[&str]) -> Output {
@@ -43,4 +44,59 @@ pub fn csv_rows(path: &Path) -> Vec<Vec<String>> {
         .lines()
         .map(|l| l.split(',').map(str::to_string).collect())
         .collect()
+}
+
+/// The admin token of the servers the tests start.
+pub const TOKEN: &str = "crash-test-admin-token";
+
+/// A child process killed when dropped.
+pub struct Killed(pub Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A free port on loopback.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Starts `rili serve` and waits until it says it serves.
+pub fn serve(port: u16, data: &std::path::Path) -> Killed {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rili"))
+        .args([
+            "serve",
+            "--addr",
+            &format!("127.0.0.1:{port}"),
+            "--data-dir",
+            data.to_str().unwrap(),
+        ])
+        .args([
+            "--tag-interactions",
+            "100",
+            "--practice-interactions",
+            "0",
+            "--pretrain-interactions",
+            "60",
+        ])
+        .args(["--save-every-s", "1"])
+        .env("RILI_ADMIN_TOKEN", TOKEN)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let first = lines.next().expect("the server prints its URL").unwrap();
+    assert!(first.contains("rili is serving"), "{first}");
+    // Keep draining stdout so the server never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    Killed(child)
 }

@@ -6,4 +6,5 @@ mod experiment;
 mod helpers;
 mod learning;
 mod serve;
+mod shutdown;
 mod simulate;

@@ -227,3 +227,43 @@ fn all_zero_differences_are_refused() {
     );
     assert!(stderr.contains("at least 1 pair with x != y"), "{stderr}");
 }
+
+#[test]
+fn the_bound_adds_the_pac_bayes_term_and_refuses_impossible_numbers() {
+    let out = rili(&[
+        "stats", "bound", "--cost", "0.2", "--kl", "3", "--n", "40", "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    // 0.2 + sqrt((3 + ln(2·√40 / 0.05)) / 80)
+    let expected = 0.2 + ((3.0 + (2.0 * 40f64.sqrt() / 0.05).ln()) / 80.0).sqrt();
+    assert!(
+        (v["bound"].as_f64().unwrap() - expected).abs() < 1e-12,
+        "{v}"
+    );
+    assert_eq!(v["delta"], 0.05);
+    let text = rili(&["stats", "bound", "--cost", "0.2", "--kl", "3", "--n", "40"]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("at most 0.5266"));
+
+    for (args, says) in [
+        (
+            ["--cost", "1.5", "--kl", "3", "--n", "40"],
+            "outside [0, 1]",
+        ),
+        (["--cost", "0.2", "--kl", "-1", "--n", "40"], "is negative"),
+        (["--cost", "0.2", "--kl", "3", "--n", "0"], "--n"),
+    ] {
+        let out = rili(&[&["stats", "bound"][..], &args[..]].concat());
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let out = rili(&[
+        "stats", "bound", "--cost", "0.2", "--kl", "3", "--n", "40", "--delta", "1",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("outside (0, 1)"));
+}
