@@ -3,10 +3,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
+use rili::agents::fill_memory;
 use rili::agents::{Agent, AgentConfig, Method};
 use rili::envs::{EnvConfig, EnvKind};
 use rili::rng::SeededRng;
-use rili::sim::fill_memory;
 
 fn update(c: &mut Criterion) {
     let spec = EnvKind::Circle.build(EnvConfig::default()).spec().clone();

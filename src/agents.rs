@@ -23,7 +23,7 @@ use std::fmt;
 use burn::config::Config;
 
 pub use agent::{Agent, Losses, Mode, Plan};
-pub use memory::{Interaction, Memory};
+pub use memory::{Interaction, Memory, fill_memory};
 pub use planner::Planner;
 pub use preset::Preset;
 

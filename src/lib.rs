@@ -1,8 +1,6 @@
 //! rili: human-robot co-adaptation studies built on RILI (Parekh & Losey).
 pub mod agents;
 pub mod bots;
-#[cfg(all(feature = "rust-blas", not(feature = "blas")))]
-pub mod cblas;
 pub mod cli;
 pub mod db;
 pub mod envs;

@@ -12,6 +12,11 @@ use crate::agents::{Agent, Interaction, Losses, Method as AgentMethod, Mode};
 use crate::envs::{EnvConfig, EnvKind, Environment, HORIZON, clip};
 use crate::rng::SeededRng;
 
+/// The agent file of a saved run (`rili simulate --save`, an experiment's run directory).
+pub const AGENT_FILE: &str = "agent.ckpt";
+/// The replay memory file of a saved run, beside [`AGENT_FILE`].
+pub const MEMORY_FILE: &str = "memory.bin";
+
 /// The methods `rili simulate --method` accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -422,33 +427,4 @@ pub fn write_row(w: &mut impl std::io::Write, row: &Row) -> std::io::Result<()> 
         write!(w, ",{m}")?;
     }
     writeln!(w)
-}
-
-/// Feeds `agent` `n` interactions of uniformly random actions in a fresh `kind` environment,
-/// as one stream (for benchmarks and tests that need a filled replay memory).
-pub fn fill_memory(agent: &mut Agent, kind: EnvKind, n: usize, rng: &mut SeededRng) {
-    let mut env = kind.build(EnvConfig::default());
-    let spec = env.spec().clone();
-    env.reset(rng);
-    for _ in 0..n {
-        let mut record = Interaction {
-            states: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-            oracle: Vec::new(),
-            next_oracle: Vec::new(),
-        };
-        for _ in 0..HORIZON {
-            let action: Vec<f32> = (0..spec.action_dim)
-                .map(|_| rng.random_range(-spec.action_bound..=spec.action_bound))
-                .collect();
-            record.states.extend_from_slice(env.state());
-            record.oracle.extend(env.oracle());
-            record.rewards.push(env.step(&action).reward);
-            record.actions.extend(action);
-        }
-        env.end_interaction(rng);
-        record.next_oracle = env.oracle();
-        agent.observe(0, record);
-    }
 }

@@ -9,8 +9,8 @@
 //! fill) and 7% in additions; our tanh ([`fast_tanh`]) is seven operations. Here the bias is
 //! written into the output, the product added onto it, and the activation applied in the same
 //! buffer; the backward pass scales the gradient by the activation's derivative in one pass and
-//! hands the transposed operands to the matrix product as they are (ndarray passes their layout
-//! on to BLAS).
+//! hands the transposed operands to the matrix product as they are (gemm reads them in place,
+//! see [`mat_mul`]).
 //!
 //! The arithmetic is burn's, operation by operation: the same products and sums, and tanh's
 //! gradient as the backward passes of its formula's seven operations compute it (from the `exp`
@@ -149,7 +149,7 @@ fn forward(
         rows.extend_from_slice(&bias);
     }
     let mut out = Array2::from_shape_vec((n, o), rows).expect("n rows of the bias");
-    ndarray::linalg::general_mat_mul(1.0, &x, &w, 1.0, &mut out);
+    mat_mul(1.0, &x, &w, 1.0, &mut out);
     count_multiply_adds((n * x.ncols() * o) as u64);
     let kept = match act {
         Some(Activation::Relu) => {
@@ -184,9 +184,93 @@ impl DenseOps for NdArray {
 /// `a·b` into a new array; transposed views go to the product as they are.
 fn product(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>) -> Array2<f32> {
     let mut out = Array2::zeros((a.nrows(), b.ncols()));
-    ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut out);
+    mat_mul(1.0, &a, &b, 0.0, &mut out);
     count_multiply_adds((a.nrows() * a.ncols() * b.ncols()) as u64);
     out
+}
+
+/// `c ← α·a·b + β·c`: `gemm`'s kernels (AVX-512 where the CPU has it) for every product larger
+/// than 7 on a side whose operands are contiguous along their rows or their columns (all of the
+/// agents' products), ndarray's own `matrixmultiply` for the rest. The choice, the strides and
+/// the leading dimensions follow the rules by which ndarray 0.17 hands a product to BLAS. Runs
+/// on the calling thread: the agents choose their own threads.
+pub fn mat_mul(
+    alpha: f32,
+    a: &ArrayView2<'_, f32>,
+    b: &ArrayView2<'_, f32>,
+    beta: f32,
+    c: &mut Array2<f32>,
+) {
+    let ((m, k), n) = (a.dim(), b.ncols());
+    assert_eq!(k, b.nrows(), "a product's inner sizes differ");
+    assert_eq!(c.dim(), (m, n), "a product's output has the wrong shape");
+    const CUTOFF: usize = 7;
+    if m > 0
+        && n > 0
+        && k > 0
+        && (m > CUTOFF || n > CUTOFF || k > CUTOFF)
+        && let (Some((a_rs, a_cs)), Some((b_rs, b_cs)), Some((c_rs, c_cs))) =
+            (gemm_strides(a), gemm_strides(b), gemm_strides(&c.view()))
+    {
+        // gemm computes dst ← α·dst + β·lhs·rhs (BLAS's α and β change places); with β = 0
+        // it does not read C.
+        // SAFETY: the pointers are those of the three arrays, whose shapes were checked
+        // above, and the strides address only their elements (`gemm_strides`); `c` is
+        // borrowed mutably, so it aliases neither `a` nor `b`.
+        unsafe {
+            gemm::gemm(
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                c_cs,
+                c_rs,
+                beta != 0.0,
+                a.as_ptr(),
+                a_cs,
+                a_rs,
+                b.as_ptr(),
+                b_cs,
+                b_rs,
+                beta,
+                alpha,
+                false,
+                false,
+                false,
+                gemm::Parallelism::None,
+            );
+        }
+        return;
+    }
+    ndarray::linalg::general_mat_mul(alpha, a, b, beta, c);
+}
+
+/// The (row, column) strides under which ndarray 0.17 hands `x` to BLAS, or `None` when it
+/// does not: contiguous along its rows (preferred) or its columns, positive strides, and a
+/// leading stride no shorter than the other side; a side of length one takes the leading
+/// stride BLAS needs.
+fn gemm_strides(x: &ArrayView2<'_, f32>) -> Option<(isize, isize)> {
+    let (rows, cols) = x.dim();
+    let (s0, s1) = (x.strides()[0], x.strides()[1]);
+    if s0 < 1 || s1 < 1 || s0 > i32::MAX as isize || s1 > i32::MAX as isize {
+        return None;
+    }
+    if rows > i32::MAX as usize || cols > i32::MAX as usize {
+        return None;
+    }
+    // ndarray's test, with its own names: for row order the inner stride is s1, the outer s0.
+    let fits = |inner: isize, outer: isize, inner_dim: usize, outer_dim: usize| {
+        (inner == 1 || outer_dim == 1) && !(inner_dim > 1 && (outer as usize) < outer_dim)
+    };
+    if fits(s1, s0, rows, cols) {
+        let ld = if rows <= 1 { s0.max(cols as isize) } else { s0 };
+        Some((ld, 1))
+    } else if fits(s0, s1, cols, rows) {
+        let ld = if cols <= 1 { s1.max(rows as isize) } else { s1 };
+        Some((1, ld))
+    } else {
+        None
+    }
 }
 
 /// The backward pass: from the output's gradient `g`, `x`'s (`g·wᵀ`), `w`'s (`xᵀ·g`) and
@@ -340,6 +424,128 @@ mod tests {
     }
 
     const ACTS: [Option<Activation>; 3] = [None, Some(Activation::Relu), Some(Activation::Tanh)];
+
+    /// A deterministic, irregular `rows × cols` matrix.
+    fn irregular(rows: usize, cols: usize, seed: u32, scale: f32) -> ndarray::Array2<f32> {
+        ndarray::Array2::from_shape_fn((rows, cols), |(i, j)| {
+            let v = ((i * cols + j) as u32).wrapping_mul(2_654_435_761) ^ seed;
+            ((v % 1000) as f32 / 250.0 - 2.0) * scale
+        })
+    }
+
+    #[test]
+    fn products_match_the_definition_in_every_layout() {
+        use ndarray::{Array2, ShapeBuilder, s};
+        let (m, k, n) = (13, 21, 9);
+        // Each operand as it is, transposed (column-major storage), and as a view of a wider
+        // array (a leading stride longer than its rows).
+        let layouts = |rows: usize, cols: usize, seed: u32| {
+            let x = irregular(rows, cols, seed, 1.0);
+            let mut f = Array2::zeros((rows, cols).f());
+            f.assign(&x);
+            let mut wide = Array2::from_elem((rows, cols + 3), f32::NAN);
+            wide.slice_mut(s![.., ..cols]).assign(&x);
+            [x, f, wide]
+        };
+        let (a_all, b_all) = (layouts(m, k, 1), layouts(k, n, 2));
+        for (ai, a_stored) in a_all.iter().enumerate() {
+            let a = a_stored.slice(s![.., ..k]);
+            for (bi, b_stored) in b_all.iter().enumerate() {
+                let b = b_stored.slice(s![.., ..n]);
+                for beta in [0.0f32, 0.5] {
+                    let c0 = irregular(m, n, 3, 1.0);
+                    // With β = 0, C's old values must not be read: NaN there would show.
+                    let mut c = if beta == 0.0 {
+                        Array2::from_elem((m, n), f32::NAN)
+                    } else {
+                        c0.clone()
+                    };
+                    super::mat_mul(1.5, &a, &b, beta, &mut c);
+                    for i in 0..m {
+                        for j in 0..n {
+                            let sum: f64 = (0..k)
+                                .map(|l| f64::from(a[[i, l]]) * f64::from(b[[l, j]]))
+                                .sum();
+                            let want = 1.5 * sum + f64::from(beta) * f64::from(c0[[i, j]]);
+                            let got = f64::from(c[[i, j]]);
+                            assert!(
+                                (got - want).abs() < 1e-4 * (1.0 + want.abs()),
+                                "A layout {ai}, B layout {bi}, β={beta}: C[{i},{j}] = {got}, want {want}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_update_shapes_give_matrixmultiplys_products() {
+        // (m, k, n, A transposed, B transposed): x·W, g·Wᵀ, xᵀ·g.
+        let shapes = [
+            (500, 62, 256, false, false),
+            (500, 256, 256, false, false),
+            (250, 256, 4, false, false),
+            (500, 256, 256, false, true),
+            (500, 256, 62, false, true),
+            (256, 500, 256, true, false),
+            (256, 250, 256, true, false),
+            (62, 250, 256, true, false),
+            (5, 7, 3, false, false),
+        ];
+        for (m, k, n, ta, tb) in shapes {
+            let a_stored = if ta {
+                irregular(k, m, 9, 0.37)
+            } else {
+                irregular(m, k, 9, 0.37)
+            };
+            let b_stored = if tb {
+                irregular(n, k, 10, 0.11)
+            } else {
+                irregular(k, n, 10, 0.11)
+            };
+            let a = if ta { a_stored.t() } else { a_stored.view() };
+            let b = if tb { b_stored.t() } else { b_stored.view() };
+            let mut ours = ndarray::Array2::from_elem((m, n), f32::NAN);
+            super::mat_mul(1.0, &a, &b, 0.0, &mut ours);
+            // ndarray's own product: matrixmultiply.
+            let mut theirs = ndarray::Array2::from_elem((m, n), f32::NAN);
+            ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut theirs);
+            let what = format!("{m}×{k}·{k}×{n} (A transposed {ta}, B transposed {tb})");
+            if k <= 256 {
+                let differ = ours
+                    .iter()
+                    .zip(&theirs)
+                    .filter(|(x, y)| x.to_bits() != y.to_bits());
+                assert_eq!(differ.count(), 0, "{what}: elements differ");
+            } else {
+                for (x, y) in ours.iter().zip(&theirs) {
+                    assert!(
+                        (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                        "{what}: {x} against {y}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_strides_given_to_gemm_are_ndarrays_blas_rules() {
+        use ndarray::{Array2, ShapeBuilder, s};
+        let c = Array2::<f32>::zeros((4, 6));
+        assert_eq!(super::gemm_strides(&c.view()), Some((6, 1)));
+        assert_eq!(super::gemm_strides(&c.t()), Some((1, 6)));
+        let f = Array2::<f32>::zeros((4, 6).f());
+        assert_eq!(super::gemm_strides(&f.view()), Some((1, 4)));
+        // One row: its leading stride is made at least its length.
+        let data = [0f32; 6];
+        let row = ndarray::ArrayView2::from_shape((1, 6).strides((1, 1)), &data).unwrap();
+        assert_eq!(super::gemm_strides(&row), Some((6, 1)));
+        // Every other column: contiguous along neither side.
+        assert_eq!(super::gemm_strides(&c.slice(s![.., ..;2])), None);
+        // A reversed axis: a negative stride.
+        assert_eq!(super::gemm_strides(&c.slice(s![..;-1, ..])), None);
+    }
 
     #[test]
     fn values_and_gradients_are_burns() {

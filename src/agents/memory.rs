@@ -6,6 +6,7 @@
 
 use std::collections::HashMap;
 
+use crate::envs::{EnvConfig, EnvKind, HORIZON};
 use crate::rng::SeededRng;
 use rand::Rng;
 
@@ -143,6 +144,35 @@ impl Memory {
             }
         }
         stream_of.into_iter().zip(self.items.iter())
+    }
+}
+
+/// Feeds `agent` `n` interactions of uniformly random actions in a fresh `kind` environment,
+/// as one stream (for benchmarks and tests that need a filled replay memory).
+pub fn fill_memory(agent: &mut super::Agent, kind: EnvKind, n: usize, rng: &mut SeededRng) {
+    let mut env = kind.build(EnvConfig::default());
+    let spec = env.spec().clone();
+    env.reset(rng);
+    for _ in 0..n {
+        let mut record = Interaction {
+            states: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            oracle: Vec::new(),
+            next_oracle: Vec::new(),
+        };
+        for _ in 0..HORIZON {
+            let action: Vec<f32> = (0..spec.action_dim)
+                .map(|_| rng.random_range(-spec.action_bound..=spec.action_bound))
+                .collect();
+            record.states.extend_from_slice(env.state());
+            record.oracle.extend(env.oracle());
+            record.rewards.push(env.step(&action).reward);
+            record.actions.extend(action);
+        }
+        env.end_interaction(rng);
+        record.next_oracle = env.oracle();
+        agent.observe(0, record);
     }
 }
 

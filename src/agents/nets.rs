@@ -321,21 +321,7 @@ pub fn normal_vec(n: usize, rng: &mut SeededRng) -> Vec<f32> {
 #[cfg(not(feature = "flex"))]
 #[expect(deprecated)]
 pub fn cpu_device() -> Device {
-    #[cfg(feature = "blas")]
-    single_threaded_blas();
     Device::ndarray().autodiff()
-}
-
-/// Keeps OpenBLAS to the calling thread (feature `blas`): the agents choose their own threads
-/// (one per robot, two halves of a SAC step), and OpenBLAS's own pool would compete with them.
-#[cfg(all(feature = "blas", not(feature = "flex")))]
-fn single_threaded_blas() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    unsafe extern "C" {
-        fn openblas_set_num_threads(n: std::ffi::c_int);
-    }
-    // SAFETY: a plain setter of OpenBLAS's thread count, called once, before any product.
-    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
 }
 
 /// The CPU device every agent runs on (burn's flex backend with autodiff; feature `flex`).

@@ -82,9 +82,9 @@ mod tests {
     use super::super::agent::Representation;
     use super::super::{Agent, Interaction, Method};
     use super::*;
+    use crate::agents::fill_memory;
     use crate::envs::{EnvConfig, EnvKind};
     use crate::rng::SeededRng;
-    use crate::sim::fill_memory;
 
     fn small() -> AgentConfig {
         AgentConfig::new()

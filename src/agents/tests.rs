@@ -8,8 +8,8 @@ use rand::SeedableRng;
 use super::agent::{Representation, window_batch};
 use super::nets::values;
 use super::*;
+use crate::agents::fill_memory;
 use crate::envs::{EnvConfig, EnvKind, HORIZON};
-use crate::sim::fill_memory;
 
 fn small() -> AgentConfig {
     AgentConfig::new()

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use crate::db::export;
 use crate::stats::summary::{self, Analysis, Comparison, Descriptive};
-use crate::stats::wilcoxon::EXACT_MAX_N;
+use crate::stats::wilcoxon::{EXACT_MAX_N, format_p};
 
 /// Options of `rili analyze`.
 #[derive(Debug, clap::Args)]
@@ -125,14 +125,5 @@ fn descriptive(d: &Descriptive) -> String {
         (Some(m), Some(sd)) => format!("{m:.4} ± {sd:.4}"),
         (Some(m), None) => format!("{m:.4}"),
         _ => "n/a".into(),
-    }
-}
-
-/// Four decimals, or four significant digits in scientific notation below 0.001.
-fn format_p(p: f64) -> String {
-    if p == 0.0 || p >= 1e-3 {
-        format!("{p:.4}")
-    } else {
-        format!("{p:.3e}")
     }
 }

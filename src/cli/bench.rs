@@ -4,13 +4,13 @@ use std::time::Instant;
 
 use crate::rng::SeededRng;
 use anyhow::ensure;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
+use crate::agents::fill_memory;
 use crate::agents::nets::multiply_adds;
 use crate::agents::{Agent, AgentConfig, Method};
 use crate::envs::{EnvConfig, EnvKind};
-use crate::sim::fill_memory;
 
 /// Options of `rili bench`.
 #[derive(Debug, clap::Args)]
@@ -81,14 +81,13 @@ pub struct UpdateReport {
     pub p90_ms: f64,
     /// Threads the backend computes on.
     pub threads: usize,
-    /// burn's CPU backend: `ndarray+gemm` (the default: ndarray with its large products on
-    /// gemm's kernels, feature `rust-blas`), `ndarray` (its own `matrixmultiply` only, without
-    /// default features), `ndarray+openblas` (feature `blas`) or `flex` (feature `flex`).
+    /// burn's CPU backend: `ndarray+gemm` (the default: ndarray, with the dense layers'
+    /// products on gemm's kernels) or `flex` (feature `flex`).
     pub backend: &'static str,
     /// Whether this binary was built with optimisations.
     pub release: bool,
-    /// The rate of the backend's matrix product on one thread, measured in the same run, in
-    /// GFLOP/s: `[500, 256] × [256, 256]` without autodiff, the update's largest product (the
+    /// The rate of the dense layers' matrix product (burn's with flex) on one thread, measured
+    /// in the same run, in GFLOP/s: `[500, 256] × [256, 256]`, the update's largest product (the
     /// fastest of 100, after 10 warm-up). With the count of an update's products it gives
     /// `products_floor_ms`.
     pub matmul_gflops: f64,
@@ -186,12 +185,8 @@ pub fn time_update(
         threads,
         backend: if cfg!(feature = "flex") {
             "flex"
-        } else if cfg!(feature = "blas") {
-            "ndarray+openblas"
-        } else if cfg!(feature = "rust-blas") {
-            "ndarray+gemm"
         } else {
-            "ndarray"
+            "ndarray+gemm"
         },
         release: !cfg!(debug_assertions),
         matmul_gflops,
@@ -200,38 +195,50 @@ pub fn time_update(
     })
 }
 
-/// See [`UpdateReport::matmul_gflops`].
+/// See [`UpdateReport::matmul_gflops`]: the dense layers' own product
+/// ([`crate::agents::dense::mat_mul`]), or burn's with the flex backend.
 fn matmul_gflops() -> f64 {
-    use burn::prelude::Tensor;
-    let device = crate::agents::nets::cpu_device().inner();
-    let mut rng = SeededRng::seed_from_u64(0);
     let (m, k, n) = (500, 256, 256);
-    let a: Tensor<2> = crate::agents::nets::normal(m, k, &mut rng, &device);
-    let b: Tensor<2> = crate::agents::nets::normal(k, n, &mut rng, &device);
-    let fastest = (0..110)
-        .map(|_| {
-            let t = Instant::now();
-            // Reading the product back waits for it, whatever the backend.
+    let mut rng = SeededRng::seed_from_u64(0);
+    let mut values =
+        |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0f32..1.0)).collect() };
+    let (a, b) = (values(m * k), values(k * n));
+    let time = |mut product: Box<dyn FnMut() + '_>| {
+        (0..110)
+            .map(|_| {
+                let t = Instant::now();
+                product();
+                t.elapsed().as_secs_f64()
+            })
+            .skip(10)
+            .fold(f64::INFINITY, f64::min)
+    };
+    #[cfg(not(feature = "flex"))]
+    let fastest = {
+        let a = ndarray::Array2::from_shape_vec((m, k), a).expect("m × k values");
+        let b = ndarray::Array2::from_shape_vec((k, n), b).expect("k × n values");
+        let mut c = ndarray::Array2::zeros((m, n));
+        time(Box::new(|| {
+            crate::agents::dense::mat_mul(1.0, &a.view(), &b.view(), 0.0, &mut c);
+            std::hint::black_box(&c);
+        }))
+    };
+    #[cfg(feature = "flex")]
+    let fastest = {
+        use burn::prelude::{Tensor, TensorData};
+        let device = crate::agents::nets::cpu_device().inner();
+        let a = Tensor::<2>::from_data(TensorData::new(a, [m, k]), &device);
+        let b = Tensor::<2>::from_data(TensorData::new(b, [k, n]), &device);
+        // Reading the product back waits for it, whatever the backend.
+        time(Box::new(|| {
             let _ = a.clone().matmul(b.clone()).into_data();
-            t.elapsed().as_secs_f64()
-        })
-        .skip(10)
-        .fold(f64::INFINITY, f64::min);
+        }))
+    };
     2.0 * (m * k * n) as f64 / fastest / 1e9
 }
 
-/// Threads an update uses: two with its batches' halves side by side, times what the backend's
-/// matrix products use (one, unless built with the `threads` feature: rayon's
-/// `RAYON_NUM_THREADS`, else every core).
+/// Threads an update uses: two with its batches' halves side by side, else one (the backend's
+/// products run on the calling thread).
 fn threads(two_threads: bool) -> usize {
-    let halves = if two_threads { 2 } else { 1 };
-    if !cfg!(feature = "threads") {
-        return halves;
-    }
-    halves
-        * std::env::var("RAYON_NUM_THREADS")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .filter(|&n| n > 0)
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    if two_threads { 2 } else { 1 }
 }

@@ -55,10 +55,7 @@ pub struct Opts {
     pub threads: u8,
 }
 
-/// The agent file inside a `--save` directory.
-pub const AGENT_FILE: &str = "agent.ckpt";
-/// The replay memory file inside a `--save` directory.
-pub const MEMORY_FILE: &str = "memory.bin";
+pub use crate::sim::{AGENT_FILE, MEMORY_FILE};
 
 /// Runs the simulation and prints the summary JSON as the last line.
 pub fn run(opts: Opts) -> anyhow::Result<()> {

@@ -85,12 +85,19 @@ fn series(label: String, color: RGBColor, points: Vec<(f64, f64, f64)>) -> Serie
     }
 }
 
+/// The seeds the figures average: those of the finished runs, out of the plan's.
 fn seeds_note(report: &Report) -> String {
-    let seeds = report.plan.sizes.seeds;
-    if seeds == 1 {
-        "1 seed".to_string()
+    let finished: std::collections::BTreeSet<u64> = report.runs.iter().map(|r| r.seed).collect();
+    let (seeds, planned) = (finished.len(), report.plan.sizes.seeds);
+    let of = if (seeds as u64) < planned {
+        format!(" of {planned}")
     } else {
-        format!("mean of {seeds} seeds ± standard error")
+        String::new()
+    };
+    if seeds == 1 {
+        format!("1 seed{of}")
+    } else {
+        format!("mean of {seeds} seeds{of} ± standard error")
     }
 }
 

@@ -19,12 +19,12 @@ use serde::{Deserialize, Serialize};
 use super::plan::{Preset, RunSpec, Segment, SegmentPartner};
 use crate::agents::checkpoint::{frame, read_frame, read_memory, write_atomic, write_memory};
 use crate::agents::{Agent, AgentConfig};
-use crate::cli::simulate::{AGENT_FILE, MEMORY_FILE};
 use crate::envs::circle::{Circle, CircleDynamics};
 use crate::envs::circle_n::{CircleN, Partners};
 use crate::envs::circle_ood::{CircleOod, OodRule};
 use crate::envs::{EnvConfig, EnvKind, Environment};
 use crate::rng::{RngState, SeededRng, stream};
+use crate::sim::{AGENT_FILE, MEMORY_FILE};
 use crate::sim::{Progress, Simulation, csv_header, write_row};
 
 /// The learning phase's rows, as `rili simulate` writes them.

@@ -276,6 +276,16 @@ fn erfc(x: f64) -> f64 {
     if x < 0.0 { 2.0 - result } else { result }
 }
 
+/// A p value for people: four decimals, or four significant digits in scientific notation
+/// below 0.001.
+pub fn format_p(p: f64) -> String {
+    if p == 0.0 || p >= 1e-3 {
+        format!("{p:.4}")
+    } else {
+        format!("{p:.3e}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

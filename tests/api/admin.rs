@@ -264,6 +264,45 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
     .await;
     assert_eq!(s, 200, "{analysis}");
     assert!(analysis.contains("convention"), "{analysis}");
+
+    // The analysis page: a table of the tests, a row per measure and pairing.
+    let no_redirects = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap();
+    let res = no_redirects
+        .post(app.url("/admin/login"))
+        .header("content-type", "application/x-www-form-urlencoded")
+        .body(format!("token={token}"))
+        .send()
+        .await
+        .unwrap();
+    let session = res.headers()["set-cookie"].to_str().unwrap();
+    let session = session.split(';').next().unwrap().to_string();
+    let page = no_redirects
+        .get(app.url("/admin/analysis/tag?include_bots=true"))
+        .header("cookie", session)
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains("<table class=\"analysis\">") && !page.contains("<pre>"),
+        "{page}"
+    );
+    assert!(
+        page.contains("3 participants completed both robots"),
+        "{page}"
+    );
+    for measure in ["Distance", "Times Caught", "Upper half"] {
+        assert_eq!(
+            page.matches(&format!("<tr><td>{measure}</td>")).count(),
+            2,
+            "{measure} paired per participant and per interaction: {page}"
+        );
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -43,17 +43,11 @@ fn check_report(report: &serde_json::Value, threads: u64, warmup: u64) {
     }
     let backend = if cfg!(feature = "flex") {
         "flex"
-    } else if cfg!(feature = "blas") {
-        "ndarray+openblas"
-    } else if cfg!(feature = "rust-blas") {
-        "ndarray+gemm"
     } else {
-        "ndarray"
+        "ndarray+gemm"
     };
     assert_eq!(report["backend"], backend);
-    if !cfg!(feature = "threads") {
-        assert_eq!(report["threads"], threads);
-    }
+    assert_eq!(report["threads"], threads);
 }
 
 #[test]
