@@ -279,15 +279,12 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
         .unwrap();
     let session = res.headers()["set-cookie"].to_str().unwrap();
     let session = session.split(';').next().unwrap().to_string();
-    let page = no_redirects
-        .get(app.url("/admin/analysis/tag?include_bots=true"))
-        .header("cookie", session)
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let page = response_text(
+        no_redirects
+            .get(app.url("/admin/analysis/tag?include_bots=true"))
+            .header("cookie", session),
+    )
+    .await;
     assert!(
         page.contains("<table class=\"analysis\">") && !page.contains("<pre>"),
         "{page}"
@@ -393,20 +390,21 @@ async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_partici
         )
         .await;
     assert_eq!(s, 404);
-    let paired = app
-        .client
-        .get(app.url("/api/admin/studies/tag-pilot/export/paired"))
-        .bearer_auth(&token)
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let paired = response_text(
+        app.client
+            .get(app.url("/api/admin/studies/tag-pilot/export/paired"))
+            .bearer_auth(&token),
+    )
+    .await;
     assert_eq!(
         paired.lines().count(),
         1,
         "the excluded participant is left out of the pairs: {paired}"
     );
     assert_eq!(app.count("select count(*) from interaction where study_id = (select id from study where slug = 'tag-pilot')").await, 12, "and kept in the data");
+}
+
+/// The body of the answer to `req`.
+async fn response_text(req: reqwest::RequestBuilder) -> String {
+    req.send().await.unwrap().text().await.unwrap()
 }
