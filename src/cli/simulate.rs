@@ -55,7 +55,7 @@ pub struct Opts {
     pub threads: u8,
 }
 
-pub use crate::sim::{AGENT_FILE, MEMORY_FILE};
+use crate::sim::{AGENT_FILE, MEMORY_FILE};
 
 /// Runs the simulation and prints the summary JSON as the last line.
 pub fn run(opts: Opts) -> anyhow::Result<()> {

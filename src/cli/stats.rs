@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, anyhow, bail};
 use serde::Serialize;
 
-use crate::stats::wilcoxon::{self, CONVENTION, EXACT_MAX_N, Wilcoxon};
+use crate::stats::wilcoxon::{self, CONVENTION, EXACT_MAX_N, Wilcoxon, format_p};
 
 /// Options of `rili stats`.
 #[derive(Debug, clap::Args)]
@@ -149,15 +149,6 @@ fn run_wilcoxon(opts: WilcoxonOpts) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Four decimals, or four significant digits in scientific notation below 0.001.
-fn format_p(p: f64) -> String {
-    if p == 0.0 || p >= 1e-3 {
-        format!("{p:.4}")
-    } else {
-        format!("{p:.3e}")
-    }
-}
-
 /// The `x` and `y` columns of a CSV text with a header row; blank lines are skipped.
 fn read_pairs(text: &str) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
@@ -265,11 +256,5 @@ mod tests {
             err.contains("row 1 (line 2): no value in column y"),
             "{err}"
         );
-    }
-
-    #[test]
-    fn small_p_values_switch_to_scientific_notation() {
-        assert_eq!(format_p(0.125), "0.1250");
-        assert_eq!(format_p(2.73e-67), "2.730e-67");
     }
 }

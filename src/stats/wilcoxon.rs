@@ -290,6 +290,12 @@ pub fn format_p(p: f64) -> String {
 mod tests {
     use super::*;
 
+    #[test]
+    fn small_p_values_switch_to_scientific_notation() {
+        assert_eq!(format_p(0.125), "0.1250");
+        assert_eq!(format_p(2.73e-67), "2.730e-67");
+    }
+
     fn close(a: f64, b: f64, rel: f64) -> bool {
         (a - b).abs() <= rel * b.abs()
     }
