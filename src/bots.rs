@@ -21,7 +21,7 @@ use client::{Client, Timings};
 use policy::{Memory, Policy};
 
 /// Misbehaviour on purpose.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, clap::ValueEnum)]
 pub enum Fault {
     /// Re-reads the state every few interactions (`reload_every`) and carries on from it.
     Reload,
@@ -31,24 +31,6 @@ pub enum Fault {
     Stall,
     /// Every fourth bot stops for good in the middle of block 1.
     Abandon,
-}
-
-impl Fault {
-    /// Parses a comma-separated list (`reload,resubmit`).
-    pub fn parse_list(s: &str) -> Result<Vec<Fault>, String> {
-        s.split(',')
-            .filter(|x| !x.trim().is_empty())
-            .map(|x| match x.trim() {
-                "reload" => Ok(Fault::Reload),
-                "resubmit" => Ok(Fault::Resubmit),
-                "stall" => Ok(Fault::Stall),
-                "abandon" => Ok(Fault::Abandon),
-                other => Err(format!(
-                    "unknown fault {other:?}: reload, resubmit, stall, abandon"
-                )),
-            })
-            .collect()
-    }
 }
 
 /// What a bot run does.

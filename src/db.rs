@@ -1,11 +1,15 @@
 //! SQLite storage: the connection pool, the embedded migrations, one small module per table.
 
+mod data_dir;
 pub mod export;
 pub mod interaction;
 pub mod participant;
 pub mod plan;
 pub mod study;
+pub mod tally;
 pub mod writer;
+
+pub use data_dir::DataDir;
 
 use std::path::Path;
 use std::time::Duration;

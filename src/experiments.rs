@@ -20,7 +20,7 @@ use anyhow::{Context, bail};
 
 use crate::agents::checkpoint::write_atomic;
 use crate::envs::EnvKind;
-use crate::sim::Method;
+use crate::sim::Player;
 use plan::{Plan, RunSpec};
 
 /// The plan's file in its directory.
@@ -122,7 +122,7 @@ pub struct Selection {
     /// Only these environments (all when empty).
     pub envs: Vec<EnvKind>,
     /// Only these methods (all when empty).
-    pub methods: Vec<Method>,
+    pub methods: Vec<Player>,
     /// Only these seeds (all when empty).
     pub seeds: Vec<u64>,
     /// Only these variants (all when empty).

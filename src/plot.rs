@@ -130,6 +130,25 @@ pub fn bar_chart(stem: &Path, chart: &BarChart) -> anyhow::Result<Vec<PathBuf>> 
     both(stem, |a| draw_bars(a, chart), |a| draw_bars(a, chart))
 }
 
+/// `chart` as an SVG document in memory (for a page).
+pub fn line_chart_svg(chart: &LineChart) -> anyhow::Result<String> {
+    svg_string(|a| draw_lines(a, chart))
+}
+
+/// `chart` as an SVG document in memory (for a page).
+pub fn bar_chart_svg(chart: &BarChart) -> anyhow::Result<String> {
+    svg_string(|a| draw_bars(a, chart))
+}
+
+fn svg_string(
+    draw: impl Fn(DrawingArea<SVGBackend, Shift>) -> anyhow::Result<()>,
+) -> anyhow::Result<String> {
+    register_font();
+    let mut svg = String::new();
+    draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area())?;
+    Ok(svg)
+}
+
 fn err<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
     anyhow::anyhow!("{e}")
 }
@@ -407,5 +426,29 @@ mod tests {
         assert_eq!(&png[1..4], b"PNG");
         let svg = std::fs::read_to_string(&files[1]).unwrap();
         assert!(svg.contains("RILI") && svg.contains("reward per interaction"));
+    }
+
+    #[test]
+    fn a_chart_with_nothing_to_show_yet_still_draws_its_axes() {
+        let line = LineChart {
+            x_label: "interaction in the block".into(),
+            y_label: "final distance".into(),
+            series: vec![Series {
+                label: "RILI".into(),
+                color: method_color("rili"),
+                points: Vec::new(),
+                err: None,
+                dashed: false,
+            }],
+            ..Default::default()
+        };
+        let svg = line_chart_svg(&line).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("interaction in the block"));
+        let bars = BarChart {
+            y_label: "picks".into(),
+            groups: vec![("RILI".into(), method_color("rili"), Vec::new(), Vec::new())],
+            ..Default::default()
+        };
+        assert!(bar_chart_svg(&bars).unwrap().contains("picks"));
     }
 }

@@ -17,10 +17,11 @@ pub const AGENT_FILE: &str = "agent.ckpt";
 /// The replay memory file of a saved run, beside [`AGENT_FILE`].
 pub const MEMORY_FILE: &str = "memory.bin";
 
-/// The methods `rili simulate --method` accepts.
+/// Who plays a simulation (`rili simulate --method`): a baseline that does not learn, or one of
+/// the agents' methods ([`Player::learner`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Method {
+pub enum Player {
     /// Always the zero action: the ego stays home.
     Zero,
     /// Uniformly random actions in the action box.
@@ -37,29 +38,29 @@ pub enum Method {
     Oracle,
 }
 
-impl Method {
+impl Player {
     /// The name used on the command line and in summaries.
     pub fn name(self) -> &'static str {
         match self {
-            Method::Zero => "zero",
-            Method::Random => "random",
-            Method::Rili => "rili",
-            Method::Lili => "lili",
-            Method::Sili => "sili",
-            Method::Sac => "sac",
-            Method::Oracle => "oracle",
+            Player::Zero => "zero",
+            Player::Random => "random",
+            Player::Rili => "rili",
+            Player::Lili => "lili",
+            Player::Sili => "sili",
+            Player::Sac => "sac",
+            Player::Oracle => "oracle",
         }
     }
 
     /// The learning method behind this one, if it learns.
     pub fn learner(self) -> Option<AgentMethod> {
         match self {
-            Method::Zero | Method::Random => None,
-            Method::Rili => Some(AgentMethod::Rili),
-            Method::Lili => Some(AgentMethod::Lili),
-            Method::Sili => Some(AgentMethod::Sili),
-            Method::Sac => Some(AgentMethod::Sac),
-            Method::Oracle => Some(AgentMethod::Oracle),
+            Player::Zero | Player::Random => None,
+            Player::Rili => Some(AgentMethod::Rili),
+            Player::Lili => Some(AgentMethod::Lili),
+            Player::Sili => Some(AgentMethod::Sili),
+            Player::Sac => Some(AgentMethod::Sac),
+            Player::Oracle => Some(AgentMethod::Oracle),
         }
     }
 }
@@ -82,7 +83,7 @@ pub struct Row {
 pub struct Summary {
     /// Environment name.
     pub env: String,
-    /// Method name.
+    /// Player name.
     pub method: String,
     /// The seed of the run.
     pub seed: u64,
@@ -136,7 +137,7 @@ pub struct Progress {
 pub struct Simulation {
     env_name: &'static str,
     env: Box<dyn Environment>,
-    method: Method,
+    method: Player,
     policy: Policy,
     seed: u64,
     p_switch: f64,
@@ -150,11 +151,11 @@ impl Simulation {
     ///
     /// A learning method gets a fresh agent with the default configuration seeded by `seed`;
     /// use [`Simulation::with_agent`] to bring another.
-    pub fn new(kind: EnvKind, config: EnvConfig, method: Method, seed: u64) -> Self {
+    pub fn new(kind: EnvKind, config: EnvConfig, method: Player, seed: u64) -> Self {
         let p_switch = config.p_switch;
         let env = kind.build(config);
         let policy = match method.learner() {
-            None if method == Method::Zero => Policy::Zero,
+            None if method == Player::Zero => Policy::Zero,
             None => Policy::Random,
             Some(m) => {
                 let agent_config = crate::agents::AgentConfig::new().with_seed(seed);
@@ -174,18 +175,18 @@ impl Simulation {
     /// `p_switch` is what the summary reports.
     pub fn in_env(env: Box<dyn Environment>, p_switch: f64, agent: Agent, seed: u64) -> Self {
         let method = match agent.method() {
-            AgentMethod::Rili => Method::Rili,
-            AgentMethod::Lili => Method::Lili,
-            AgentMethod::Sili => Method::Sili,
-            AgentMethod::Sac => Method::Sac,
-            AgentMethod::Oracle => Method::Oracle,
+            AgentMethod::Rili => Player::Rili,
+            AgentMethod::Lili => Player::Lili,
+            AgentMethod::Sili => Player::Sili,
+            AgentMethod::Sac => Player::Sac,
+            AgentMethod::Oracle => Player::Oracle,
         };
         Self::from_parts(env, method, Policy::Agent(Box::new(agent)), seed, p_switch)
     }
 
     fn from_parts(
         env: Box<dyn Environment>,
-        method: Method,
+        method: Player,
         policy: Policy,
         seed: u64,
         p_switch: f64,

@@ -4,5 +4,5 @@ pub mod flow;
 pub mod game;
 pub mod learner;
 
-pub use flow::{Arm, Phase, RobotLabel, robot_label};
+pub use flow::{Arm, Phase, ROBOTS, RobotLabel, robot_label};
 pub use game::{Choice, ChoiceError, Game, Scored};

@@ -6,138 +6,42 @@ pub mod dashboard;
 pub mod error;
 pub mod manage;
 pub mod pages;
-pub mod plays;
 pub mod server;
-pub mod service;
 
-use std::collections::HashMap;
-use std::sync::{Arc, RwLock};
+use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::http::StatusCode;
 use axum::routing::{get, post};
-use sqlx::SqlitePool;
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
-use crate::agents::Method;
-use crate::db::participant::ParticipantRow;
-use crate::db::study::StudyRow;
-use crate::study::learner::Learner;
+use crate::participation::Participation;
 
 /// The largest request body accepted (the API's bodies are tiny).
 pub const BODY_LIMIT: usize = 16 * 1024;
 
-/// Settings the handlers read.
-#[derive(Clone, Debug)]
-pub struct WebConfig {
-    /// Tag: the longest move allowed, radians.
-    pub max_step: f32,
-    /// Seed mixed into every plan's random draws.
-    pub seed: u64,
-    /// Lockstep learning: a robot plans only after every update its schedule asks for.
-    pub lockstep: bool,
-}
-
-/// The two shared robots of one study.
-#[derive(Clone)]
-pub struct StudyAgents {
-    /// The RILI agent.
-    pub rili: Learner,
-    /// The LILI agent.
-    pub lili: Learner,
-}
-
 /// Everything a handler needs; cheap to clone.
 #[derive(Clone)]
 pub struct AppState {
-    /// The database, for reads (and the experimenter's rare writes).
-    pub pool: SqlitePool,
-    /// The participants' writes, which queue for one connection.
-    pub writer: crate::db::writer::Writer,
-    /// The studies by id, as the participant flow reads them (filled on first use; a study's
-    /// settings do not change once made, only whether it is open, which is read afresh).
-    pub studies: Arc<RwLock<HashMap<i64, Arc<StudyRow>>>>,
-    /// The participants by code, as the participant flow reads them.
-    pub participants: Arc<ParticipantCache>,
-    /// Where each participant is in their block (read once, then kept).
-    pub plays: Arc<plays::Plays>,
-    /// The robots of each study, by study id.
-    pub agents: Arc<RwLock<HashMap<i64, StudyAgents>>>,
-    /// Settings.
-    pub config: Arc<WebConfig>,
+    /// The participant flow: the database, the writer and the robots.
+    pub flow: Participation,
     /// sha256 of the admin token, hex.
     pub admin_token_hash: Arc<String>,
     /// How the server was started (for the robots of studies created later).
     pub options: Arc<server::ServerOptions>,
 }
 
-impl AppState {
-    /// The study `id` (cached after the first read).
-    pub async fn study(&self, id: i64) -> sqlx::Result<Arc<StudyRow>> {
-        if let Some(s) = self.studies.read().expect("studies lock").get(&id) {
-            return Ok(s.clone());
-        }
-        let s = Arc::new(crate::db::study::by_id(&self.pool, id).await?);
-        self.studies
-            .write()
-            .expect("studies lock")
-            .insert(id, s.clone());
-        Ok(s)
-    }
-
-    /// The learner of `method` in the study `study_id`.
-    pub fn learner(&self, study_id: i64, method: Method) -> Option<Learner> {
-        let agents = self.agents.read().expect("agents lock");
-        let a = agents.get(&study_id)?;
-        match method {
-            Method::Rili => Some(a.rili.clone()),
-            Method::Lili => Some(a.lili.clone()),
-            _ => None,
-        }
-    }
-}
-
-/// The participants' rows by code, read once and then kept until one of them is written.
-///
-/// Every write of a participant row calls [`ParticipantCache::forget`] once it has committed,
-/// before the request that wrote it answers; the next read fetches the row again. A read that
-/// began before a forget does not fill the cache (the generation tells), so a row read just
-/// before a commit cannot stay behind it.
-#[derive(Debug, Default)]
-pub struct ParticipantCache {
-    inner: std::sync::Mutex<(u64, HashMap<String, ParticipantRow>)>,
-}
-
-impl ParticipantCache {
-    /// The participant with `code`, from the cache or the database.
-    pub async fn get(&self, pool: &SqlitePool, code: &str) -> sqlx::Result<Option<ParticipantRow>> {
-        let generation = {
-            let inner = self.inner.lock().expect("participant cache lock");
-            if let Some(p) = inner.1.get(code) {
-                return Ok(Some(p.clone()));
-            }
-            inner.0
-        };
-        let row = crate::db::participant::by_code(pool, code).await?;
-        if let Some(p) = &row {
-            let mut inner = self.inner.lock().expect("participant cache lock");
-            if inner.0 == generation {
-                inner.1.insert(code.to_string(), p.clone());
-            }
-        }
-        Ok(row)
-    }
-
-    /// Drops the participant `code` after a write of their row.
-    pub fn forget(&self, code: &str) {
-        let mut inner = self.inner.lock().expect("participant cache lock");
-        inner.0 += 1;
-        inner.1.remove(code);
-    }
+/// The token of an `Authorization: Bearer` header, if the request has one.
+pub fn bearer(headers: &axum::http::HeaderMap) -> Option<&str> {
+    headers
+        .get(axum::http::header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .map(str::trim)
 }
 
 /// The Content-Security-Policy of every response: the app's own scripts, styles and requests

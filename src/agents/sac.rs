@@ -335,21 +335,29 @@ impl Sac {
     }
 
     /// The actor's step on `α·log π − min Q(s, a)` through the (updated) critics, whose weights
-    /// stay out of the gradient, then α's step (when learned) and the target update. Returns
-    /// the actor's loss.
+    /// stay out of the gradient, then [`Sac::apply_actor`]. Returns the actor's loss.
     fn actor_step(&mut self, obs: Tensor<2>, a: Tensor<2>, log_pi: Tensor<2>, alpha: f32) -> f32 {
-        if self.log_alpha.is_some() {
-            let mean_log_pi = log_pi.clone().inner().mean().into_scalar::<f32>();
-            self.alpha_step(mean_log_pi);
-        }
-        let s = &self.settings;
+        let mean_log_pi = self
+            .log_alpha
+            .is_some()
+            .then(|| log_pi.clone().inner().mean().into_scalar::<f32>());
         let (q1, q2) = self.critics.clone().no_grad().forward(obs, a);
         let actor_loss = (log_pi.mul_scalar(alpha) - q1.min_pair(q2)).mean();
         let actor = actor_loss.clone().into_scalar::<f32>();
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        self.apply_actor(grads, mean_log_pi);
+        actor
+    }
+
+    /// The end of every update, on one thread or two: α's step from the batch's mean log π
+    /// (when α is learned), the actor's Adam step with `grads`, and the target update.
+    fn apply_actor(&mut self, grads: GradientsParams, mean_log_pi: Option<f32>) {
+        if let Some(m) = mean_log_pi {
+            self.alpha_step(m);
+        }
+        let s = &self.settings;
         self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
         self.target = polyak(self.target.clone(), &self.critics, s.tau);
-        actor
     }
 
     /// [`Sac::update`] on two threads. The critics' step gives each thread one critic, on the
@@ -435,13 +443,9 @@ impl Sac {
                 log_pi_sum,
             )
         });
-        if self.log_alpha.is_some() {
-            self.alpha_step((lp0 + lp1) * scale);
-        }
-        let s = &self.settings;
         let grads = add_grads(&self.actor, ga0, ga1);
-        self.actor = self.actor_opt.step(s.lr, self.actor.clone(), grads);
-        self.target = polyak(self.target.clone(), &self.critics, s.tau);
+        let mean_log_pi = self.log_alpha.is_some().then_some((lp0 + lp1) * scale);
+        self.apply_actor(grads, mean_log_pi);
         SacLosses {
             critic: c0 + c1,
             actor: a0 + a1,

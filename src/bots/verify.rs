@@ -41,7 +41,7 @@ pub async fn against_database(
     data_dir: &Path,
     outcomes: &[BotOutcome],
 ) -> anyhow::Result<Verification> {
-    let db = crate::web::server::database_path(data_dir);
+    let db = crate::db::DataDir::new(data_dir).database();
     anyhow::ensure!(
         db.exists(),
         "--data-dir {}: no rili.db there",
@@ -50,14 +50,9 @@ pub async fn against_database(
     let pool = crate::db::connect(&db).await?;
     let mut stored = Stored::new();
     for code in outcomes.iter().filter_map(|o| o.code.as_ref()) {
-        let rows: Vec<(i64, i64, f64)> = sqlx::query_as(
-            "select i.block, i.idx, i.choice from interaction i join participant p on p.id = i.participant_id \
-             where p.code = ? and i.practice = 0 order by i.block, i.idx",
-        )
-        .bind(code)
-        .fetch_all(&pool)
-        .await
-        .context("reading the stored interactions")?;
+        let rows = crate::db::tally::choices_of(&pool, code)
+            .await
+            .context("reading the stored interactions")?;
         stored.insert(code.clone(), rows);
     }
     pool.close().await;

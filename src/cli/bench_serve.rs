@@ -109,7 +109,7 @@ pub async fn run(
         blocks_interactions: 1,
         practice_interactions: 0,
         pretrain_interactions: 1,
-        max_step: crate::web::service::DEFAULT_MAX_STEP,
+        max_step: crate::participation::DEFAULT_MAX_STEP,
         seed: 0,
         save_every: Duration::from_secs(60),
         agent_config: AgentConfig::new(),
@@ -158,11 +158,12 @@ pub async fn run(
     let n_playing = playing.len();
     let mut take = |e: &str| timings.by_endpoint.remove(e).unwrap_or_default();
     let (state_ms, choice_ms) = (take("state"), take("choices"));
-    let tag = crate::db::study::by_slug(&running.state.pool, "tag")
+    let tag = crate::db::study::by_slug(&running.state.flow.pool, "tag")
         .await?
         .context("the tag study")?;
     let status = running
         .state
+        .flow
         .learner(tag.id, Method::Rili)
         .context("a RILI learner")?
         .status();

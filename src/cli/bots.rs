@@ -31,9 +31,9 @@ pub struct Opts {
     /// Thinking time before each choice, as A..B milliseconds.
     #[arg(long, default_value = "0..0", value_parser = parse_range)]
     pub think_ms: (u64, u64),
-    /// Faults, comma-separated: reload, resubmit, stall, abandon.
-    #[arg(long, default_value = "", value_parser = parse_faults)]
-    pub faults: Faults,
+    /// Faults, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub faults: Vec<Fault>,
     /// Seconds to keep retrying while the server is unreachable.
     #[arg(long, default_value_t = 60)]
     pub retry_s: u64,
@@ -47,14 +47,6 @@ pub struct Opts {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The faults of `--faults` (one value holding a list).
-#[derive(Clone, Debug)]
-pub struct Faults(pub Vec<Fault>);
-
-fn parse_faults(s: &str) -> Result<Faults, String> {
-    Fault::parse_list(s).map(Faults)
 }
 
 pub(crate) fn parse_range(s: &str) -> Result<(u64, u64), String> {
@@ -85,7 +77,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         policy: opts.policy.clone(),
         seed: opts.seed,
         think_ms: opts.think_ms,
-        faults: opts.faults.0.clone(),
+        faults: opts.faults.clone(),
         retry_for: Duration::from_secs(opts.retry_s),
         reload_every: 3,
         progress: None,

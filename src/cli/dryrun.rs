@@ -121,7 +121,7 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
     };
     let participants = opts.participants.unwrap_or(defaults.0);
     let per_robot = opts.interactions_per_robot.unwrap_or(defaults.1);
-    let token = crate::web::service::new_secret(32);
+    let token = crate::participation::secret::new_secret(32);
     let server_opts = ServerOptions {
         addr: "127.0.0.1:0".parse().expect("a valid address"),
         data_dir: data.to_path_buf(),
@@ -133,7 +133,7 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
             Game::Tag => 0,
             Game::Blocks => opts.pretrain_interactions,
         },
-        max_step: crate::web::service::DEFAULT_MAX_STEP,
+        max_step: crate::participation::DEFAULT_MAX_STEP,
         seed: opts.seed,
         save_every: Duration::from_secs(60),
         agent_config: opts.preset.config(),
@@ -142,12 +142,12 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
     };
     let running = server::start(server_opts).await?;
     let base = format!("http://{}", running.addr);
-    let s = study::by_slug(&running.state.pool, slug)
+    let s = study::by_slug(&running.state.flow.pool, slug)
         .await?
         .context("the server created its studies")?;
-    let learners: Vec<_> = [Method::Rili, Method::Lili]
+    let learners: Vec<_> = crate::study::ROBOTS
         .into_iter()
-        .filter_map(|m| running.state.learner(s.id, m).map(|l| (m, l)))
+        .filter_map(|m| running.state.flow.learner(s.id, m).map(|l| (m, l)))
         .collect();
     let lines = !std::io::stderr().is_terminal();
 
@@ -257,7 +257,7 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
     }
 
     // Exports, the analysis and the figures, from the stored data.
-    let pool = crate::db::connect(&server::database_path(data)).await?;
+    let pool = crate::db::connect(&crate::db::DataDir::new(data).database()).await?;
     let s = study::by_slug(&pool, slug).await?.context("the study")?;
     super::export::write_all(&pool, &s, &opts.out, Format::Csv, true).await?;
     let mut tx = pool.begin().await?;

@@ -13,7 +13,7 @@ use crate::envs::EnvKind;
 use crate::experiments::plan::{Experiment, Plan, Preset, Sizes};
 use crate::experiments::run::Event;
 use crate::experiments::{self, Selection, slurm};
-use crate::sim::Method;
+use crate::sim::Player;
 
 /// Options of `rili experiment`.
 #[derive(Debug, clap::Args)]
@@ -104,7 +104,7 @@ pub struct RunOpts {
     pub envs: Vec<EnvKind>,
     /// Only runs of these methods (repeat or separate with commas).
     #[arg(long = "method", value_enum, value_delimiter = ',')]
-    pub methods: Vec<Method>,
+    pub methods: Vec<Player>,
     /// Only runs with these seeds (repeat or separate with commas).
     #[arg(long = "seed", value_delimiter = ',')]
     pub only_seeds: Vec<u64>,

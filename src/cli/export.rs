@@ -9,7 +9,6 @@ use sqlx::SqlitePool;
 
 use crate::db::export::{self, Format};
 use crate::db::study::{self, StudyRow};
-use crate::web::server;
 
 /// Options of `rili export`.
 #[derive(Debug, clap::Args)]
@@ -90,7 +89,7 @@ pub async fn write_all(
 
 /// Opens the database of a data directory (never creating one) and finds a study in it.
 pub async fn open_study(data_dir: &Path, slug: &str) -> anyhow::Result<(SqlitePool, StudyRow)> {
-    let path = server::database_path(data_dir);
+    let path = crate::db::DataDir::new(data_dir).database();
     if !path.is_file() {
         bail!(
             "--data-dir {}: no database there ({} does not exist; `rili serve --data-dir {}` \

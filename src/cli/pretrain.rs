@@ -10,6 +10,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 use crate::agents::Method;
 use crate::db::study;
+use crate::study::Game;
 use crate::web::server::{self, ServerOptions};
 
 /// Options of `rili pretrain`.
@@ -52,11 +53,11 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         let Some(s) = study::by_slug(&pool, &opts.study).await? else {
             bail!("--study {}: no such study in {}", opts.study, opts.data_dir.display());
         };
-        if s.game != "blocks" {
+        if s.game != Game::Blocks {
             bail!("--study {}: only blocks studies are pretrained (tag robots learn from scratch)", s.slug);
         }
-        for m in [Method::Rili, Method::Lili] {
-            let ckpt = server::agent_stem(&opts.data_dir, &s.slug, m).with_extension("ckpt");
+        for m in crate::study::ROBOTS {
+            let ckpt = crate::db::DataDir::new(&opts.data_dir).agent_stem(&s.slug, m).with_extension("ckpt");
             if ckpt.exists() {
                 bail!("{} exists: the {m} robot of {} is trained already (remove it to pretrain again)", ckpt.display(), s.slug);
             }
@@ -68,7 +69,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         // Without a terminal (a log file, nohup) the bars are hidden: a line each tenth instead.
         let lines = !std::io::stderr().is_terminal();
         let mut learners = Vec::new();
-        for m in [Method::Rili, Method::Lili] {
+        for m in crate::study::ROBOTS {
             let bar = bars.add(ProgressBar::new(opts.pretrain_interactions).with_style(style.clone()));
             bar.set_prefix(format!("robot {}", if m == Method::Rili { 'A' } else { 'B' }));
             learners.push((server::start_learner(&pool, &server_opts, &s, m).await?, bar, m, None, 0));

@@ -57,7 +57,7 @@ impl Opts {
             blocks_interactions: self.blocks_interactions,
             practice_interactions: self.practice_interactions,
             pretrain_interactions: self.pretrain_interactions,
-            max_step: crate::web::service::DEFAULT_MAX_STEP,
+            max_step: crate::participation::DEFAULT_MAX_STEP,
             seed: self.seed,
             save_every: Duration::from_secs(self.save_every_s.max(1)),
             agent_config: AgentConfig::new(),
@@ -80,12 +80,14 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         println!("  blocks study: {base}/s/blocks");
         println!(
             "  data:         {}",
-            server::database_path(&opts.data_dir).display()
+            crate::db::DataDir::new(&opts.data_dir).database().display()
         );
         if let Some(token) = &running.new_admin_token {
             println!(
                 "  admin token:  {token}  (shown once; kept in {})",
-                opts.data_dir.join(crate::web::admin::TOKEN_FILE).display()
+                crate::db::DataDir::new(&opts.data_dir)
+                    .admin_token()
+                    .display()
             );
         }
         shutdown_signal().await;

@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use crate::agents::checkpoint::{load_memory, save_memory};
 use crate::agents::{Agent, AgentConfig, Preset};
 use crate::envs::{EnvConfig, EnvKind};
-use crate::sim::{Method, Simulation, csv_header, write_row};
+use crate::sim::{Player, Simulation, csv_header, write_row};
 
 /// Options of `rili simulate`.
 #[derive(Debug, clap::Args)]
@@ -20,9 +20,9 @@ pub struct Opts {
     /// Environment to run.
     #[arg(long, value_enum)]
     pub env: EnvKind,
-    /// Method that controls the ego.
+    /// Player that controls the ego.
     #[arg(long, value_enum)]
-    pub method: Method,
+    pub method: Player,
     /// Number of interactions (10 steps each); at least 1.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub interactions: u64,

@@ -9,7 +9,7 @@ pub mod table;
 use std::io::Write;
 
 use anyhow::Context;
-use sqlx::sqlite::SqliteRow;
+use futures_util::TryStreamExt;
 use sqlx::{AssertSqlSafe, Row, SqliteConnection, SqliteExecutor};
 
 use self::table::{Column, Kind, Table, col};
@@ -19,14 +19,6 @@ use crate::agents::Method;
 use crate::envs::blocks::N_BLOCKS;
 use crate::stats::summary::{self, Measure, StudyData};
 use crate::study::Game;
-
-/// The next item of a sqlx row stream. They are `futures` streams, which this crate does not
-/// depend on: polled by hand (a `dyn Stream`'s own methods need no trait import).
-macro_rules! next {
-    ($rows:ident) => {
-        std::future::poll_fn(|cx| $rows.as_mut().poll_next(cx)).await
-    };
-}
 
 /// The two methods under study, as stored.
 const METHODS: [&str; 2] = ["rili", "lili"];
@@ -175,7 +167,7 @@ pub async fn paired<'e>(
         col("is_bot", Kind::Bool),
     ];
     let mut select = vec!["code".to_string(), "arm".into(), "is_bot".into()];
-    for &m in Measure::of(game(study)?) {
+    for &m in Measure::of(study.game) {
         let (key, kind) = (m.key(), measure_kind(m));
         columns.extend([
             col(format!("{key}_rili"), kind),
@@ -211,7 +203,7 @@ pub async fn analysis_data(
     study: &StudyRow,
     include_bots: bool,
 ) -> anyhow::Result<StudyData> {
-    let game = game(study)?;
+    let game = study.game;
     let mut data = StudyData::new(
         &study.slug,
         game,
@@ -224,8 +216,7 @@ pub async fn analysis_data(
         complete(study)
     );
     let mut rows = query(sql, study, include_bots).fetch(&mut *db);
-    while let Some(row) = next!(rows) {
-        let row = row?;
+    while let Some(row) = rows.try_next().await? {
         let mut values = Vec::new();
         for &m in Measure::of(game) {
             let get = |method: &str| -> sqlx::Result<Option<f64>> {
@@ -244,8 +235,7 @@ pub async fn analysis_data(
         complete(study)
     );
     let mut rows = query(sql, study, include_bots).fetch(&mut *db);
-    while let Some(row) = next!(rows) {
-        let row = row?;
+    while let Some(row) = rows.try_next().await? {
         let method = match row.try_get::<&str, _>(0)? {
             "rili" => Method::Rili,
             "lili" => Method::Lili,
@@ -301,7 +291,7 @@ fn per_participant_sql(study: &StudyRow) -> anyhow::Result<String> {
 
 /// The measure columns of [`per_participant_sql`]: SQL aggregate and output column.
 fn measure_columns(study: &StudyRow) -> anyhow::Result<Vec<(String, Column)>> {
-    let game = game(study)?;
+    let game = study.game;
     let first = *summary::upper_half_window(study.interactions_per_method).start();
     let mut out = Vec::new();
     for m in METHODS {
@@ -347,13 +337,6 @@ fn complete(study: &StudyRow) -> String {
     format!("excluded = 0 and rili_done >= {n} and lili_done >= {n}")
 }
 
-fn game(study: &StudyRow) -> anyhow::Result<Game> {
-    study
-        .game
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("study {}: {e}", study.slug))
-}
-
 fn select_list(columns: &[(&str, Column)]) -> String {
     let exprs: Vec<&str> = columns.iter().map(|(e, _)| *e).collect();
     exprs.join(", ")
@@ -379,8 +362,7 @@ async fn write_rows<'e, W: Write>(
     mut table: Table<W>,
 ) -> anyhow::Result<u64> {
     let mut rows = query(sql, study, include_bots).fetch(db);
-    while let Some(row) = next!(rows) {
-        let row: SqliteRow = row.context("reading the database")?;
+    while let Some(row) = rows.try_next().await.context("reading the database")? {
         table.write_row(&row)?;
     }
     table.finish()

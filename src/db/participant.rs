@@ -2,6 +2,8 @@
 
 use sqlx::{SqliteConnection, SqliteExecutor};
 
+use crate::study::{Arm, Phase};
+
 /// One participant.
 #[derive(Clone, Debug, PartialEq, sqlx::FromRow, serde::Serialize)]
 pub struct ParticipantRow {
@@ -28,9 +30,9 @@ pub struct ParticipantRow {
     /// A simulated participant.
     pub is_bot: bool,
     /// `AB` or `BA` once block 1 started.
-    pub arm: Option<String>,
+    pub arm: Option<Arm>,
     /// The phase name.
-    pub phase: String,
+    pub phase: Phase,
     /// The completion code once finished or declined.
     pub completion_code: Option<String>,
     /// Excluded from analysis (kept in the data).
@@ -131,7 +133,7 @@ pub async fn set_token(db: impl SqliteExecutor<'_>, id: i64, token_hash: &str) -
 pub async fn set_phase(
     db: impl SqliteExecutor<'_>,
     id: i64,
-    phase: &str,
+    phase: Phase,
     completion_code: Option<&str>,
     now_ms: i64,
 ) -> sqlx::Result<()> {
@@ -166,7 +168,7 @@ pub async fn arm_counts(
     db: &mut SqliteConnection,
     study_id: i64,
 ) -> sqlx::Result<([u64; 2], [u64; 2])> {
-    let rows: Vec<(String, bool, i64)> = sqlx::query_as(
+    let rows: Vec<(Arm, bool, i64)> = sqlx::query_as(
         "select arm, phase = 'done', count(*) from participant where study_id = ? and arm is not null \
          group by arm, phase = 'done'",
     )
@@ -175,7 +177,7 @@ pub async fn arm_counts(
     .await?;
     let (mut finished, mut unfinished) = ([0u64; 2], [0u64; 2]);
     for (arm, done, n) in rows {
-        let i = usize::from(arm == "BA");
+        let i = usize::from(arm == Arm::BA);
         if done {
             finished[i] += n as u64;
         } else {
@@ -186,7 +188,7 @@ pub async fn arm_counts(
 }
 
 /// Sets the order of a participant who has none yet.
-pub async fn set_arm(db: impl SqliteExecutor<'_>, id: i64, arm: &str) -> sqlx::Result<()> {
+pub async fn set_arm(db: impl SqliteExecutor<'_>, id: i64, arm: Arm) -> sqlx::Result<()> {
     sqlx::query("update participant set arm = ? where id = ? and arm is null")
         .bind(arm)
         .bind(id)

@@ -2,6 +2,8 @@
 
 use sqlx::SqliteExecutor;
 
+use crate::study::Game;
+
 /// One study.
 #[derive(Clone, Debug, PartialEq, sqlx::FromRow, serde::Serialize)]
 pub struct StudyRow {
@@ -10,7 +12,7 @@ pub struct StudyRow {
     /// The name in URLs (`/s/{slug}`).
     pub slug: String,
     /// `tag` or `blocks`.
-    pub game: String,
+    pub game: Game,
     /// Interactions per method (per block).
     pub interactions_per_method: i64,
     /// Practice interactions against the scripted robot.
@@ -31,7 +33,7 @@ pub struct NewStudy<'a> {
     /// The name in URLs.
     pub slug: &'a str,
     /// `tag` or `blocks`.
-    pub game: &'a str,
+    pub game: Game,
     /// Interactions per method.
     pub interactions_per_method: i64,
     /// Practice interactions.

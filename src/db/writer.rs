@@ -254,7 +254,7 @@ mod tests {
         let pool = crate::db::connect(&path).await.unwrap();
         let new = NewStudy {
             slug: "tag",
-            game: "tag",
+            game: crate::study::Game::Tag,
             interactions_per_method: 10,
             practice_interactions: 0,
             consent_text: "ok",

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::agents::Preset;
 use crate::envs::EnvKind;
-use crate::sim::Method;
+use crate::sim::Player;
 
 /// The experiments of the paper's section "Simulations" and its Appendix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
@@ -80,19 +80,19 @@ impl Experiment {
     }
 
     /// The methods it compares.
-    pub fn methods(self) -> &'static [Method] {
-        const ALL: &[Method] = &[
-            Method::Rili,
-            Method::Lili,
-            Method::Sili,
-            Method::Sac,
-            Method::Oracle,
+    pub fn methods(self) -> &'static [Player] {
+        const ALL: &[Player] = &[
+            Player::Rili,
+            Player::Lili,
+            Player::Sili,
+            Player::Sac,
+            Player::Oracle,
         ];
         match self {
             Self::Coordinate | Self::Ood | Self::Rapid => ALL,
-            Self::Remember => &[Method::Rili, Method::Sac, Method::Oracle],
-            Self::Fast => &[Method::Rili, Method::Lili, Method::Sac, Method::Oracle],
-            Self::Bound => &[Method::Rili],
+            Self::Remember => &[Player::Rili, Player::Sac, Player::Oracle],
+            Self::Fast => &[Player::Rili, Player::Lili, Player::Sac, Player::Oracle],
+            Self::Bound => &[Player::Rili],
         }
     }
 
@@ -141,7 +141,7 @@ impl Experiment {
                 .into_iter()
                 .map(|(name, every_method, config)| Variant {
                     name: Some(name.to_string()),
-                    methods: (!every_method).then(|| vec![Method::Rili]),
+                    methods: (!every_method).then(|| vec![Player::Rili]),
                     config: Some(config),
                     ..plain.clone()
                 })
@@ -213,7 +213,7 @@ struct Variant {
     p_switch: f64,
     pool: Option<usize>,
     /// The methods of this variant when not all of the experiment's.
-    methods: Option<Vec<Method>>,
+    methods: Option<Vec<Player>>,
     /// Hyper-parameters over the plan's preset.
     config: Option<serde_json::Map<String, serde_json::Value>>,
 }
@@ -330,7 +330,7 @@ pub struct RunSpec {
     /// The environment learned in.
     pub env: EnvKind,
     /// The method.
-    pub method: Method,
+    pub method: Player,
     /// The variant within the experiment (`p05`, `n20`), if it has variants.
     pub variant: Option<String>,
     /// Seed of every random draw of the learning phase.

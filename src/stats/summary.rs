@@ -2,6 +2,7 @@
 //! paired per participant and paired per interaction index.
 
 mod data;
+pub mod figures;
 
 use std::ops::RangeInclusive;
 

@@ -7,9 +7,13 @@ use serde::Serialize;
 
 use crate::agents::Method;
 
+/// The two robots under study, RILI first: every participant meets both, one per block.
+pub const ROBOTS: [Method; 2] = [Method::Rili, Method::Lili];
+
 /// Where a participant is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, sqlx::Type)]
 #[serde(rename_all = "lowercase")]
+#[sqlx(rename_all = "lowercase")]
 pub enum Phase {
     /// Reading the consent text.
     Consent,
@@ -110,8 +114,8 @@ impl FromStr for Phase {
     }
 }
 
-/// The order of the two robots for one participant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+/// The order of the two robots for one participant (stored as `AB` or `BA`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, sqlx::Type)]
 pub enum Arm {
     /// RILI first, then LILI.
     AB,
@@ -134,15 +138,6 @@ impl Arm {
         match self {
             Arm::AB => "AB",
             Arm::BA => "BA",
-        }
-    }
-
-    /// Parses the stored name.
-    pub fn parse(s: &str) -> Option<Arm> {
-        match s {
-            "AB" => Some(Arm::AB),
-            "BA" => Some(Arm::BA),
-            _ => None,
         }
     }
 

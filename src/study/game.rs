@@ -10,8 +10,9 @@ use crate::agents::{Interaction, Plan};
 use crate::envs::{DEFAULT_REWARD_SCALE, HORIZON, blocks, circle, clip, tag};
 
 /// The game of a study.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum, sqlx::Type)]
 #[serde(rename_all = "lowercase")]
+#[sqlx(rename_all = "lowercase")]
 pub enum Game {
     /// Study 1: the participant hides on a circle, the robot tries to catch them.
     Tag,

@@ -12,9 +12,7 @@ use super::AppState;
 use super::error::ApiError;
 use crate::db::{participant, study};
 use crate::study::learner::LearnerStatus;
-
-/// The file in the data directory that holds a generated admin token.
-pub const TOKEN_FILE: &str = "admin-token";
+use crate::study::{Arm, Phase};
 
 /// The admin token: `given` (from `RILI_ADMIN_TOKEN`) if set, else the one stored in the data
 /// directory, else a new one written there with mode 0600. Returns it and whether it is new
@@ -27,7 +25,7 @@ pub fn admin_token(data_dir: &Path, given: Option<&str>) -> anyhow::Result<(Stri
         );
         return Ok((t.to_string(), false));
     }
-    let path = data_dir.join(TOKEN_FILE);
+    let path = crate::db::DataDir::new(data_dir).admin_token();
     if let Ok(t) = std::fs::read_to_string(&path) {
         let t = t.trim().to_string();
         anyhow::ensure!(
@@ -37,7 +35,7 @@ pub fn admin_token(data_dir: &Path, given: Option<&str>) -> anyhow::Result<(Stri
         );
         return Ok((t, false));
     }
-    let token = super::service::new_secret(48);
+    let token = crate::participation::secret::new_secret(48);
     write_private(&path, &token).with_context(|| format!("writing {}", path.display()))?;
     Ok((token, true))
 }
@@ -67,8 +65,12 @@ pub fn require_admin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiErr
     if super::dashboard::logged_in(state, headers) {
         return Ok(());
     }
-    match super::service::bearer(headers) {
-        Some(token) if super::service::token_matches(token, &state.admin_token_hash) => Ok(()),
+    match super::bearer(headers) {
+        Some(token)
+            if crate::participation::secret::token_matches(token, &state.admin_token_hash) =>
+        {
+            Ok(())
+        }
         _ => Err(ApiError::Unauthorized),
     }
 }
@@ -120,21 +122,19 @@ pub async fn list_studies(
 ) -> Result<Json<Vec<StudySummary>>, ApiError> {
     require_admin(&state, &headers)?;
     let mut out = Vec::new();
-    for s in study::all(&state.pool).await? {
-        let people = participant::of_study(&state.pool, s.id).await?;
+    for s in study::all(&state.flow.pool).await? {
+        let people = participant::of_study(&state.flow.pool, s.id).await?;
         let mut finished = Orders::default();
         let mut phases = std::collections::BTreeMap::new();
         for p in &people {
-            *phases.entry(p.phase.clone()).or_insert(0) += 1;
-            if p.phase == "done" {
-                match p.arm.as_deref() {
-                    Some("AB") => finished.ab += 1,
-                    Some("BA") => finished.ba += 1,
-                    _ => {}
-                }
+            *phases.entry(p.phase.name().to_string()).or_insert(0) += 1;
+            match (p.phase, p.arm) {
+                (Phase::Done, Some(Arm::AB)) => finished.ab += 1,
+                (Phase::Done, Some(Arm::BA)) => finished.ba += 1,
+                _ => {}
             }
         }
-        let status = |m| state.learner(s.id, m).map(|l| l.status());
+        let status = |m| state.flow.learner(s.id, m).map(|l| l.status());
         out.push(StudySummary {
             participants: people.len(),
             bots: people.iter().filter(|p| p.is_bot).count(),
@@ -163,7 +163,7 @@ pub struct ExportQuery {
 }
 
 async fn study_by_slug(state: &AppState, slug: &str) -> Result<study::StudyRow, ApiError> {
-    study::by_slug(&state.pool, slug)
+    study::by_slug(&state.flow.pool, slug)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))
 }
@@ -177,7 +177,7 @@ pub async fn get_analysis(
 ) -> Result<Json<crate::stats::summary::Analysis>, ApiError> {
     require_admin(&state, &headers)?;
     let s = study_by_slug(&state, &slug).await?;
-    let mut tx = state.pool.begin().await?;
+    let mut tx = state.flow.pool.begin().await?;
     let data = crate::db::export::analysis_data(&mut tx, &s, q.include_bots).await?;
     tx.rollback().await?;
     Ok(Json(crate::stats::summary::analyze(&data)))
@@ -217,10 +217,13 @@ pub async fn export_table(
             "no export {table:?}: interactions, participants, participants_external or paired"
         )));
     }
-    let path = std::env::temp_dir().join(format!("rili-export-{}", super::service::new_secret(16)));
+    let path = std::env::temp_dir().join(format!(
+        "rili-export-{}",
+        crate::participation::secret::new_secret(16)
+    ));
     let file = std::fs::File::create(&path).map_err(anyhow::Error::from)?;
     let out = std::io::BufWriter::new(file);
-    let mut tx = state.pool.begin().await?;
+    let mut tx = state.flow.pool.begin().await?;
     let db = &mut *tx;
     let written = match table.as_str() {
         "interactions" => export::interactions(db, &s, q.include_bots, format, out).await,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::AppState;
 use super::error::{ApiError, ApiJson};
-use super::service::{self, ChoiceRequest, EntryRequest, ResultView, StateView};
+use crate::participation::{self as flow, ChoiceRequest, EntryRequest, ResultView, StateView};
 
 /// How stale a participant's `last_seen_ms` may get before a state request refreshes it.
 const TOUCH_EVERY_MS: i64 = 5_000;
@@ -40,8 +40,8 @@ pub async fn create_participant(
         serde_json::from_slice(&body)
             .map_err(|e| ApiError::Unprocessable(format!("invalid entry body: {e}")))?
     };
-    let (p, token) = service::enter(&state, &study, req).await?;
-    let view = service::view(&state, &p).await?;
+    let (p, token) = flow::enter(&state.flow, &study, req).await?;
+    let view = flow::view(&state.flow, &p).await?;
     Ok((
         StatusCode::CREATED,
         Json(Entered {
@@ -58,18 +58,19 @@ pub async fn get_participant(
     Path(code): Path<String>,
     headers: HeaderMap,
 ) -> Result<Json<StateView>, ApiError> {
-    let p = service::authorize(&state, &code, &headers).await?;
+    let p = flow::authorize(&state.flow, &code, super::bearer(&headers)).await?;
     // Seen again: noted at most every few seconds, which is all the dashboard needs.
     let now = crate::db::now_ms();
     if now - p.last_seen_ms >= TOUCH_EVERY_MS {
         let id = p.id;
         state
+            .flow
             .writer
             .run(move |c| Box::pin(async move { crate::db::participant::touch(c, id, now).await }))
             .await?;
-        state.participants.forget(&p.code);
+        state.flow.participants.forget(&p.code);
     }
-    Ok(Json(service::view(&state, &p).await?))
+    Ok(Json(flow::view(&state.flow, &p).await?))
 }
 
 /// The body of `consent`.
@@ -87,9 +88,9 @@ pub async fn submit_consent(
     headers: HeaderMap,
     ApiJson(body): ApiJson<ConsentRequest>,
 ) -> Result<Json<StateView>, ApiError> {
-    let p = service::authorize(&state, &code, &headers).await?;
-    let p = service::consent(&state, &p, body.agree).await?;
-    Ok(Json(service::view(&state, &p).await?))
+    let p = flow::authorize(&state.flow, &code, super::bearer(&headers)).await?;
+    let p = flow::consent(&state.flow, &p, body.agree).await?;
+    Ok(Json(flow::view(&state.flow, &p).await?))
 }
 
 /// `POST /api/participants/{participant}/continue`
@@ -98,9 +99,9 @@ pub async fn continue_participant(
     Path(code): Path<String>,
     headers: HeaderMap,
 ) -> Result<Json<StateView>, ApiError> {
-    let p = service::authorize(&state, &code, &headers).await?;
-    let p = service::proceed(&state, &p).await?;
-    Ok(Json(service::view(&state, &p).await?))
+    let p = flow::authorize(&state.flow, &code, super::bearer(&headers)).await?;
+    let p = flow::proceed(&state.flow, &p).await?;
+    Ok(Json(flow::view(&state.flow, &p).await?))
 }
 
 /// `POST /api/participants/{participant}/practice/skip`
@@ -109,9 +110,9 @@ pub async fn skip_practice(
     Path(code): Path<String>,
     headers: HeaderMap,
 ) -> Result<Json<StateView>, ApiError> {
-    let p = service::authorize(&state, &code, &headers).await?;
-    let p = service::skip_practice(&state, &p).await?;
-    Ok(Json(service::view(&state, &p).await?))
+    let p = flow::authorize(&state.flow, &code, super::bearer(&headers)).await?;
+    let p = flow::skip_practice(&state.flow, &p).await?;
+    Ok(Json(flow::view(&state.flow, &p).await?))
 }
 
 /// The answer to a choice.
@@ -130,8 +131,8 @@ pub async fn submit_choice(
     headers: HeaderMap,
     ApiJson(body): ApiJson<ChoiceRequest>,
 ) -> Result<Json<Chosen>, ApiError> {
-    let p = service::authorize(&state, &code, &headers).await?;
-    let (result, state) = service::submit_choice(&state, &p, body).await?;
+    let p = flow::authorize(&state.flow, &code, super::bearer(&headers)).await?;
+    let (result, state) = flow::submit_choice(&state.flow, &p, body).await?;
     Ok(Json(Chosen { result, state }))
 }
 

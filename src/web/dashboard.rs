@@ -11,9 +11,13 @@ use serde::Deserialize;
 
 use super::AppState;
 use super::error::ApiError;
-use super::service::token_matches;
+use crate::db::tally::{self, Count, Curve, Picker};
 use crate::db::{participant, study};
+use crate::participation::secret::token_matches;
+use crate::plot;
+use crate::stats::summary::figures::Chart;
 use crate::study::learner::LearnerStatus;
+use crate::study::{Arm, Game, Phase, ROBOTS};
 
 const COOKIE: &str = "rili_admin";
 
@@ -37,6 +41,8 @@ pub struct AnalysisPage {
     pub descriptives: &'static str,
     /// The Wilcoxon convention.
     pub convention: &'static str,
+    /// The figures of the analysed data.
+    pub figures: Vec<Figure>,
 }
 
 /// One measure tested one way, as the analysis table shows it.
@@ -144,6 +150,7 @@ impl AnalysisPage {
             block_frequency,
             descriptives: a.descriptives,
             convention: a.convention,
+            figures: Vec::new(),
         }
     }
 }
@@ -159,14 +166,32 @@ pub async fn show_analysis(
     if !logged_in(&state, &headers) {
         return Ok(Redirect::to("/admin").into_response());
     }
-    let s = study::by_slug(&state.pool, &slug)
+    let s = study::by_slug(&state.flow.pool, &slug)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))?;
-    let mut tx = state.pool.begin().await?;
+    let mut tx = state.flow.pool.begin().await?;
     let data = crate::db::export::analysis_data(&mut tx, &s, q.include_bots).await?;
     tx.rollback().await?;
     let analysis = crate::stats::summary::analyze(&data);
-    Ok(render(&AnalysisPage::of(slug, &analysis), StatusCode::OK))
+    let mut page = AnalysisPage::of(slug, &analysis);
+    page.figures = crate::stats::summary::figures::of(&data)
+        .iter()
+        .map(|f| {
+            let svg = match &f.chart {
+                Chart::Line(c) => plot::line_chart_svg(c),
+                Chart::Bars(c) => plot::bar_chart_svg(c),
+            };
+            Figure::new(&title_of(&f.chart), svg)
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(render(&page, StatusCode::OK))
+}
+
+fn title_of(chart: &Chart) -> String {
+    match chart {
+        Chart::Line(c) => c.title.clone(),
+        Chart::Bars(c) => c.title.clone(),
+    }
 }
 
 /// The login form.
@@ -182,9 +207,9 @@ pub struct PersonRow {
     /// Public code.
     pub code: String,
     /// AB, BA or "-".
-    pub arm: String,
+    pub arm: &'static str,
     /// Phase.
-    pub phase: String,
+    pub phase: Phase,
     /// Interactions done (not practice).
     pub done: i64,
     /// Minutes since last seen.
@@ -201,12 +226,34 @@ pub struct RobotRow {
     pub status: LearnerStatus,
 }
 
+/// A figure of the dashboard, drawn by plotters.
+pub struct Figure {
+    /// Its title.
+    pub title: String,
+    /// The SVG as a `data:` URI, for an `<img>`.
+    pub src: String,
+}
+
+impl Figure {
+    fn new(title: &str, svg: anyhow::Result<String>) -> Result<Figure, ApiError> {
+        use base64::Engine;
+        let svg = svg.map_err(ApiError::Internal)?;
+        Ok(Figure {
+            title: title.to_string(),
+            src: format!(
+                "data:image/svg+xml;base64,{}",
+                base64::engine::general_purpose::STANDARD.encode(svg)
+            ),
+        })
+    }
+}
+
 /// One study on the dashboard.
 pub struct StudyView {
     /// Slug.
     pub slug: String,
     /// Game.
-    pub game: String,
+    pub game: Game,
     /// Interactions per robot.
     pub per_method: i64,
     /// Open for new participants.
@@ -221,12 +268,8 @@ pub struct StudyView {
     pub finished_ba: usize,
     /// The robots.
     pub robots: Vec<RobotRow>,
-    /// The plot's name.
-    pub plot_title: String,
-    /// An SVG plot of the per-interaction mean measure per method.
-    pub plot_svg: String,
-    /// More plots: (title, SVG).
-    pub more_plots: Vec<(String, String)>,
+    /// The figures: the per-interaction curve, then the per-participant and per-block bars.
+    pub figures: Vec<Figure>,
 }
 
 /// The dashboard.
@@ -265,61 +308,38 @@ pub async fn show_dashboard(
     }
     let mut studies = Vec::new();
     let now = crate::db::now_ms();
-    for s in study::all(&state.pool).await? {
-        let done: Vec<(i64, i64)> = sqlx::query_as(
-            "select participant_id, count(*) from interaction where study_id = ? and practice = 0 group by participant_id",
-        )
-        .bind(s.id)
-        .fetch_all(&state.pool)
-        .await?;
-        let done: std::collections::HashMap<i64, i64> = done.into_iter().collect();
-        let rows = participant::of_study(&state.pool, s.id).await?;
-        let count = |arm: &str| {
+    for s in study::all(&state.flow.pool).await? {
+        let done = tally::done_per_participant(&state.flow.pool, s.id).await?;
+        let rows = participant::of_study(&state.flow.pool, s.id).await?;
+        let count = |arm: Arm| {
             rows.iter()
-                .filter(|p| p.phase == "done" && p.arm.as_deref() == Some(arm))
+                .filter(|p| p.phase == Phase::Done && p.arm == Some(arm))
                 .count()
         };
-        let (finished_ab, finished_ba) = (count("AB"), count("BA"));
+        let (finished_ab, finished_ba) = (count(Arm::AB), count(Arm::BA));
         let people = rows
             .iter()
             .map(|p| PersonRow {
                 code: p.code.clone(),
-                arm: p.arm.clone().unwrap_or_else(|| "-".into()),
-                phase: p.phase.clone(),
+                arm: p.arm.map_or("-", Arm::name),
+                phase: p.phase,
                 done: done.get(&p.id).copied().unwrap_or(0),
                 idle_min: (now - p.last_seen_ms) / 60_000,
                 bot: p.is_bot,
             })
             .collect();
-        let robots = [crate::agents::Method::Rili, crate::agents::Method::Lili]
+        let robots = ROBOTS
             .into_iter()
             .filter_map(|m| {
-                state.learner(s.id, m).map(|l| RobotRow {
+                state.flow.learner(s.id, m).map(|l| RobotRow {
                     method: m.name(),
                     status: l.status(),
                 })
             })
             .collect();
-        let (title, measure) = if s.game == "tag" {
-            (
-                "Distance (mean over participants) by interaction",
-                "avg(distance)",
-            )
-        } else {
-            ("Matching Blocks share by interaction", "avg(matched)")
-        };
-        let sql = format!(
-            "select method, idx, {measure} from interaction where study_id = ? and practice = 0 group by method, idx order by idx"
-        );
-        let points: Vec<(String, i64, f64)> = sqlx::query_as(sqlx::AssertSqlSafe(sql))
-            .bind(s.id)
-            .fetch_all(&state.pool)
-            .await?;
-        let more_plots = more_plots(&state, &s).await?;
+        let figures = figures(&state, &s).await?;
         studies.push(StudyView {
-            more_plots,
-            plot_svg: line_plot(&points, s.interactions_per_method),
-            plot_title: title.to_string(),
+            figures,
             learning: match state.options.learning {
                 crate::study::learner::LearningMode::Background => "background",
                 crate::study::learner::LearningMode::Lockstep => "lockstep",
@@ -365,177 +385,112 @@ pub async fn log_in(State(state): State<AppState>, Form(form): Form<Login>) -> R
     res
 }
 
-/// Rows of `(label, method, value)` from a query with one bound study id.
-async fn rows(
-    state: &AppState,
-    sql: &'static str,
-    study_id: i64,
-) -> Result<Vec<(String, String, f64)>, ApiError> {
-    Ok(sqlx::query_as(sql)
-        .bind(study_id)
-        .fetch_all(&state.pool)
-        .await?)
-}
-
-/// The per-participant and per-block plots of the spec: Times Caught per participant and the
-/// Upper-half share (tag); Matching Blocks per participant and Block Frequency (blocks).
-async fn more_plots(
-    state: &AppState,
-    s: &study::StudyRow,
-) -> Result<Vec<(String, String)>, ApiError> {
-    let mut out = Vec::new();
-    if s.game == "tag" {
-        let caught = rows(
-            state,
-            "select p.code, i.method, cast(sum(i.caught) as real) from interaction i join participant p \
-             on p.id = i.participant_id where i.study_id = ? and i.practice = 0 group by p.code, i.method order by p.id",
-            s.id,
-        )
-        .await?;
-        out.push((
-            "Times Caught per participant".to_string(),
-            bar_plot(&caught),
-        ));
-        let half = (s.interactions_per_method / 2).to_string();
-        let sql = format!(
-            "select 'last half', method, avg(upper_half) from interaction where study_id = ? and practice = 0 \
-             and idx > {half} group by method"
-        );
-        let upper: Vec<(String, String, f64)> = sqlx::query_as(sqlx::AssertSqlSafe(sql))
-            .bind(s.id)
-            .fetch_all(&state.pool)
-            .await?;
-        out.push((
-            "Upper-half share over the last half of each block".to_string(),
-            bar_plot(&upper),
-        ));
-    } else {
-        let matched = rows(
-            state,
-            "select p.code, i.method, cast(sum(i.matched) as real) from interaction i join participant p \
-             on p.id = i.participant_id where i.study_id = ? and i.practice = 0 group by p.code, i.method order by p.id",
-            s.id,
-        )
-        .await?;
-        out.push((
-            "Matching Blocks per participant".to_string(),
-            bar_plot(&matched),
-        ));
-        let people = rows(
-            state,
-            "select 'block ' || (human_block + 1), method, cast(count(*) as real) from interaction \
-             where study_id = ? and practice = 0 group by human_block, method order by human_block",
-            s.id,
-        )
-        .await?;
-        out.push((
-            "Block Frequency: the participants' picks".to_string(),
-            bar_plot(&people),
-        ));
-        let robots = rows(
-            state,
-            "select 'block ' || (robot_block + 1), method, cast(count(*) as real) from interaction \
-             where study_id = ? and practice = 0 group by robot_block, method order by robot_block",
-            s.id,
-        )
-        .await?;
-        out.push((
-            "Block Frequency: the robots' picks".to_string(),
-            bar_plot(&robots),
-        ));
+/// A curve per robot over the interactions of a block.
+fn curve(rows: &[(String, i64, f64)], y_label: &str) -> plot::LineChart {
+    let series = ROBOTS
+        .map(|m| plot::Series {
+            label: plot::method_label(m.name()),
+            color: plot::method_color(m.name()),
+            points: rows
+                .iter()
+                .filter(|r| r.0 == m.name())
+                .map(|r| (r.1 as f64, r.2))
+                .collect(),
+            err: None,
+            dashed: false,
+        })
+        .to_vec();
+    plot::LineChart {
+        x_label: "interaction in the block".to_string(),
+        y_label: y_label.to_string(),
+        series,
+        ..Default::default()
     }
-    Ok(out)
 }
 
-/// A small SVG bar chart: per label, a RILI bar and a LILI bar.
-fn bar_plot(rows: &[(String, String, f64)]) -> String {
-    let mut labels: Vec<&str> = Vec::new();
+/// A bar per label and robot, labels in the order of the rows.
+fn bars(rows: &tally::Bars, y_label: &str) -> plot::BarChart {
+    let mut categories: Vec<String> = Vec::new();
     for r in rows {
-        if !labels.contains(&r.0.as_str()) {
-            labels.push(&r.0);
+        if !categories.contains(&r.0) {
+            categories.push(r.0.clone());
         }
     }
-    let (w, h, pad) = (560.0, 200.0, 36.0);
-    let max_y = rows.iter().map(|r| r.2).fold(0.0f64, f64::max).max(1e-9) * 1.1;
-    let group = (w - 2.0 * pad) / labels.len().max(1) as f64;
-    let bar = (group * 0.35).min(24.0);
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\">\
-         <line x1=\"{pad}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"#888\"/>\
-         <text x=\"{pad}\" y=\"{t}\" font-size=\"11\">{max_y:.2}</text>",
-        b = h - pad,
-        r = w - pad,
-        t = pad - 6.0
-    );
-    for (i, label) in labels.iter().enumerate() {
-        let x0 = pad + group * i as f64 + group / 2.0 - bar;
-        for (j, (method, color)) in [("rili", "#1f77b4"), ("lili", "#ff7f0e")]
-            .into_iter()
-            .enumerate()
-        {
-            if let Some(r) = rows.iter().find(|r| r.0 == *label && r.1 == method) {
-                let hh = r.2 / max_y * (h - 2.0 * pad);
-                svg.push_str(&format!(
-                    "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{bar:.1}\" height=\"{hh:.1}\" fill=\"{color}\"><title>{} {method}: {:.2}</title></rect>",
-                    x0 + j as f64 * bar,
-                    h - pad - hh,
-                    label,
-                    r.2
-                ));
-            }
-        }
-        if labels.len() <= 20 {
-            svg.push_str(&format!(
-                "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"9\" text-anchor=\"middle\">{}</text>",
-                x0 + bar,
-                h - pad + 12.0,
-                label.chars().take(9).collect::<String>()
-            ));
-        }
+    let groups = ROBOTS
+        .iter()
+        .map(|m| {
+            let values: Vec<f64> = categories
+                .iter()
+                .map(|c| {
+                    rows.iter()
+                        .find(|r| &r.0 == c && r.1 == m.name())
+                        .map_or(f64::NAN, |r| r.2)
+                })
+                .collect();
+            let errs = vec![0.0; values.len()];
+            (
+                plot::method_label(m.name()),
+                plot::method_color(m.name()),
+                values,
+                errs,
+            )
+        })
+        .collect();
+    plot::BarChart {
+        y_label: y_label.to_string(),
+        categories,
+        groups,
+        ..Default::default()
     }
-    svg.push_str(&format!(
-        "<text x=\"{}\" y=\"{pad}\" font-size=\"12\" fill=\"#1f77b4\">RILI</text><text x=\"{}\" y=\"{}\" font-size=\"12\" fill=\"#ff7f0e\">LILI</text></svg>",
-        w - pad - 40.0,
-        w - pad - 40.0,
-        pad + 14.0
-    ));
-    svg
 }
 
-/// A small SVG line plot: one line per method over the interaction index.
-fn line_plot(points: &[(String, i64, f64)], n: i64) -> String {
-    let (w, h, pad) = (560.0, 220.0, 36.0);
-    let max_y = points.iter().map(|p| p.2).fold(0.0f64, f64::max).max(1e-9) * 1.1;
-    let x = |i: i64| pad + (i - 1) as f64 / (n.max(2) - 1) as f64 * (w - 2.0 * pad);
-    let y = |v: f64| h - pad - v / max_y * (h - 2.0 * pad);
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"{w}\" height=\"{h}\" role=\"img\">\
-         <line x1=\"{pad}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"#888\"/><line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{b}\" stroke=\"#888\"/>\
-         <text x=\"{pad}\" y=\"{t}\" font-size=\"11\">{max_y:.2}</text><text x=\"{r}\" y=\"{l}\" font-size=\"11\" text-anchor=\"end\">interaction {n}</text>",
-        b = h - pad,
-        r = w - pad,
-        t = pad - 6.0,
-        l = h - pad + 16.0
-    );
-    for (method, color, dy) in [("rili", "#1f77b4", 0.0), ("lili", "#ff7f0e", 14.0)] {
-        let pts: Vec<String> = points
-            .iter()
-            .filter(|p| p.0 == method)
-            .map(|p| format!("{:.1},{:.1}", x(p.1), y(p.2)))
-            .collect();
-        if !pts.is_empty() {
-            svg.push_str(&format!(
-                "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>",
-                pts.join(" ")
-            ));
-        }
-        svg.push_str(&format!(
-            "<text x=\"{}\" y=\"{}\" font-size=\"12\" fill=\"{color}\">{}</text>",
-            w - pad - 40.0,
-            pad + dy,
-            method.to_uppercase()
-        ));
-    }
-    svg.push_str("</svg>");
-    svg
+/// The figures of the spec: the per-interaction curve, Times Caught per participant and the
+/// Upper-half share (tag); the curve, Matching Blocks per participant and Block Frequency
+/// (blocks).
+async fn figures(state: &AppState, s: &study::StudyRow) -> Result<Vec<Figure>, ApiError> {
+    let pool = &state.flow.pool;
+    let line =
+        |title: &str, rows, y: &str| Figure::new(title, plot::line_chart_svg(&curve(rows, y)));
+    let bar = |title: &str, rows, y: &str| Figure::new(title, plot::bar_chart_svg(&bars(rows, y)));
+    Ok(match s.game {
+        Game::Tag => vec![
+            line(
+                "Distance (mean over participants) by interaction",
+                &tally::by_interaction(pool, s.id, Curve::Distance).await?,
+                "final distance (circle radius 1)",
+            )?,
+            bar(
+                "Times Caught per participant",
+                &tally::per_participant(pool, s.id, Count::Caught).await?,
+                "times caught",
+            )?,
+            bar(
+                "Upper-half share over the last half of each block",
+                &tally::upper_half_after(pool, s.id, s.interactions_per_method / 2).await?,
+                "share of hiding places on the upper half",
+            )?,
+        ],
+        Game::Blocks => vec![
+            line(
+                "Matching Blocks share by interaction",
+                &tally::by_interaction(pool, s.id, Curve::Matched).await?,
+                "share of participants matched",
+            )?,
+            bar(
+                "Matching Blocks per participant",
+                &tally::per_participant(pool, s.id, Count::Matched).await?,
+                "blocks matched",
+            )?,
+            bar(
+                "Block Frequency: the participants' picks",
+                &tally::block_frequency(pool, s.id, Picker::People).await?,
+                "picks",
+            )?,
+            bar(
+                "Block Frequency: the robots' picks",
+                &tally::block_frequency(pool, s.id, Picker::Robots).await?,
+                "picks",
+            )?,
+        ],
+    })
 }

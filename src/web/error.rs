@@ -4,6 +4,8 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 
+use crate::participation::FlowError;
+
 /// Everything a handler can fail with.
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
@@ -104,6 +106,21 @@ where
                 Err(ApiError::Unprocessable(r.body_text()))
             }
             Err(r) => Err(ApiError::BadRequest(r.body_text())),
+        }
+    }
+}
+
+impl From<FlowError> for ApiError {
+    fn from(e: FlowError) -> Self {
+        match e {
+            FlowError::NotFound(m) => ApiError::NotFound(m),
+            FlowError::Unauthorized => ApiError::Unauthorized,
+            FlowError::Closed(m) => ApiError::Forbidden(m),
+            FlowError::OutOfTurn(m) => ApiError::Conflict(m),
+            FlowError::Invalid(m) => ApiError::Unprocessable(m),
+            FlowError::NotReady(m) => ApiError::Unavailable(m),
+            FlowError::Busy => ApiError::Busy,
+            FlowError::Internal(e) => ApiError::Internal(e),
         }
     }
 }

@@ -11,6 +11,7 @@ use super::admin::require_admin;
 use super::error::{ApiError, ApiJson};
 use crate::agents::Method;
 use crate::db::{participant, study};
+use crate::study::Game;
 
 /// The body of `POST /api/admin/studies`.
 #[derive(Deserialize)]
@@ -51,9 +52,11 @@ pub async fn create_study(
             req.slug
         ));
     }
-    if req.game != "tag" && req.game != "blocks" {
-        return bad(format!("game must be tag or blocks, not {:?}", req.game));
-    }
+    let game = match req.game.as_str() {
+        "tag" => Game::Tag,
+        "blocks" => Game::Blocks,
+        _ => return bad(format!("game must be tag or blocks, not {:?}", req.game)),
+    };
     if !(1..=5000).contains(&req.interactions_per_method) {
         return bad("interactions_per_method must be 1 to 5000".into());
     }
@@ -72,28 +75,31 @@ pub async fn create_study(
         .unwrap_or(super::server::DEFAULT_CONSENT);
     let new = study::NewStudy {
         slug: &req.slug,
-        game: &req.game,
+        game,
         interactions_per_method: req.interactions_per_method,
         practice_interactions: practice,
         consent_text: consent,
         completion_url: req.completion_url.as_deref(),
     };
-    if !study::insert_if_absent(&state.pool, &new, crate::db::now_ms()).await? {
+    if !study::insert_if_absent(&state.flow.pool, &new, crate::db::now_ms()).await? {
         return Err(ApiError::Conflict(format!(
             "a study named {:?} exists already",
             req.slug
         )));
     }
-    let s = study::by_slug(&state.pool, &req.slug)
+    let s = study::by_slug(&state.flow.pool, &req.slug)
         .await?
         .expect("just created");
-    let rili = super::server::start_learner(&state.pool, &state.options, &s, Method::Rili).await?;
-    let lili = super::server::start_learner(&state.pool, &state.options, &s, Method::Lili).await?;
+    let rili =
+        super::server::start_learner(&state.flow.pool, &state.options, &s, Method::Rili).await?;
+    let lili =
+        super::server::start_learner(&state.flow.pool, &state.options, &s, Method::Lili).await?;
     state
+        .flow
         .agents
         .write()
         .expect("agents lock")
-        .insert(s.id, super::StudyAgents { rili, lili });
+        .insert(s.id, crate::participation::StudyAgents { rili, lili });
     Ok((StatusCode::CREATED, Json(s)))
 }
 
@@ -104,12 +110,17 @@ async fn set_open(
     open: bool,
 ) -> Result<Json<study::StudyRow>, ApiError> {
     require_admin(state, headers)?;
-    let s = study::by_slug(&state.pool, slug)
+    let s = study::by_slug(&state.flow.pool, slug)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))?;
-    study::set_open(&state.pool, s.id, open).await?;
-    state.studies.write().expect("studies lock").remove(&s.id);
-    Ok(Json(study::by_id(&state.pool, s.id).await?))
+    study::set_open(&state.flow.pool, s.id, open).await?;
+    state
+        .flow
+        .studies
+        .write()
+        .expect("studies lock")
+        .remove(&s.id);
+    Ok(Json(study::by_id(&state.flow.pool, s.id).await?))
 }
 
 /// `POST /api/admin/studies/{study}/open`
@@ -147,13 +158,13 @@ pub async fn exclude_participant(
     ApiJson(req): ApiJson<ExcludeRequest>,
 ) -> Result<Json<participant::ParticipantRow>, ApiError> {
     require_admin(&state, &headers)?;
-    let p = participant::by_code(&state.pool, &code)
+    let p = participant::by_code(&state.flow.pool, &code)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("no participant {code:?}")))?;
-    participant::set_excluded(&state.pool, p.id, req.excluded).await?;
-    state.participants.forget(&code);
+    participant::set_excluded(&state.flow.pool, p.id, req.excluded).await?;
+    state.flow.participants.forget(&code);
     Ok(Json(
-        participant::by_code(&state.pool, &code)
+        participant::by_code(&state.flow.pool, &code)
             .await?
             .expect("participants are never deleted"),
     ))

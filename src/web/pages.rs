@@ -8,6 +8,7 @@ use axum::response::{Html, IntoResponse, Response};
 use super::AppState;
 use super::error::ApiError;
 use crate::db::study::{self, StudyRow};
+use crate::study::Game;
 
 /// Renders a template into a response; a template error is a 500.
 fn render(t: &impl Template) -> Response {
@@ -32,7 +33,7 @@ pub struct StudyPage {
     /// The study's slug.
     pub slug: String,
     /// `tag` or `blocks`.
-    pub game: String,
+    pub game: Game,
     /// The page title.
     pub title: String,
     /// The entry query (Prolific ids, label) as JSON, safe to embed in a script element.
@@ -41,7 +42,7 @@ pub struct StudyPage {
 
 /// `GET /`
 pub async fn index(State(state): State<AppState>) -> Result<Response, ApiError> {
-    let studies = study::all(&state.pool).await?;
+    let studies = study::all(&state.flow.pool).await?;
     Ok(render(&IndexPage { studies }))
 }
 
@@ -68,7 +69,7 @@ pub async fn enter_study(
     Path(slug): Path<String>,
     Query(query): Query<EntryQuery>,
 ) -> Result<Response, ApiError> {
-    let Some(study) = study::by_slug(&state.pool, &slug).await? else {
+    let Some(study) = study::by_slug(&state.flow.pool, &slug).await? else {
         return Ok((
             StatusCode::NOT_FOUND,
             Html(format!("<h1>No study named {}</h1>", escape(&slug))),
@@ -82,9 +83,9 @@ pub async fn enter_study(
         .replace('<', "\\u003c")
         .replace('>', "\\u003e")
         .replace('&', "\\u0026");
-    let title = match study.game.as_str() {
-        "tag" => "Tag with a robot",
-        _ => "Build a tower with a robot",
+    let title = match study.game {
+        Game::Tag => "Tag with a robot",
+        Game::Blocks => "Build a tower with a robot",
     };
     Ok(render(&StudyPage {
         slug: study.slug,

@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, RwLock};
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
@@ -11,9 +11,10 @@ use tokio::net::{TcpListener, TcpSocket};
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
-use super::{AppState, StudyAgents, WebConfig, app};
+use super::{AppState, app};
 use crate::agents::{AgentConfig, Method};
-use crate::db::{self, interaction, study};
+use crate::db::{self, DataDir, interaction, study};
+use crate::participation::{FlowConfig, Participation, StudyAgents};
 use crate::study::Game;
 use crate::study::learner::{Learner, LearnerOptions, LearningMode};
 
@@ -71,23 +72,19 @@ pub struct RunningServer {
     serving: JoinHandle<std::io::Result<()>>,
 }
 
-/// The SQLite file inside a data directory.
-pub fn database_path(data_dir: &Path) -> PathBuf {
-    data_dir.join("rili.db")
-}
-
 /// Opens the database and creates the default studies on first start.
 pub async fn open(opts: &ServerOptions) -> anyhow::Result<sqlx::SqlitePool> {
-    std::fs::create_dir_all(opts.data_dir.join("agents")).with_context(|| {
+    let dir = DataDir::new(&opts.data_dir);
+    std::fs::create_dir_all(dir.agents()).with_context(|| {
         format!(
             "--data-dir {}: cannot create the directory",
             opts.data_dir.display()
         )
     })?;
-    let pool = db::connect(&database_path(&opts.data_dir)).await?;
+    let pool = db::connect(&dir.database()).await?;
     for (slug, game, n) in [
-        ("tag", "tag", opts.tag_interactions),
-        ("blocks", "blocks", opts.blocks_interactions),
+        ("tag", Game::Tag, opts.tag_interactions),
+        ("blocks", Game::Blocks, opts.blocks_interactions),
     ] {
         let new = study::NewStudy {
             slug,
@@ -112,7 +109,7 @@ pub async fn start_learner(
     s: &study::StudyRow,
     method: Method,
 ) -> anyhow::Result<Learner> {
-    let game: Game = s.game.parse().map_err(anyhow::Error::msg)?;
+    let game = s.game;
     let rows = interaction::for_replay(pool, s.id, method.name()).await?;
     let mut history = Vec::with_capacity(rows.len());
     for (participant, states, actions, rewards) in rows {
@@ -120,7 +117,7 @@ pub async fn start_learner(
         let i = Game::interaction(&parse(&states)?, &parse(&actions)?, &parse(&rewards)?);
         history.push((participant as u64, i));
     }
-    let stem = agent_stem(&opts.data_dir, &s.slug, method);
+    let stem = DataDir::new(&opts.data_dir).agent_stem(&s.slug, method);
     Ok(Learner::start(LearnerOptions {
         method,
         game,
@@ -137,13 +134,6 @@ pub async fn start_learner(
         config: opts.agent_config.clone(),
         lockstep: opts.learning == LearningMode::Lockstep,
     }))
-}
-
-/// `DATA_DIR/agents/{study}-{method}`: the stem of an agent's files.
-pub fn agent_stem(data_dir: &Path, study: &str, method: Method) -> PathBuf {
-    data_dir
-        .join("agents")
-        .join(format!("{study}-{}", method.name()))
 }
 
 /// Starts the two learners of every study.
@@ -186,7 +176,7 @@ pub fn lock_data_dir(data_dir: &Path) -> anyhow::Result<std::fs::File> {
             data_dir.display()
         )
     })?;
-    let path = data_dir.join("rili.lock");
+    let path = DataDir::new(data_dir).lock_file();
     let file = std::fs::File::create(&path).with_context(|| {
         format!(
             "--data-dir {}: cannot create {}",
@@ -227,21 +217,21 @@ pub async fn start(opts: ServerOptions) -> anyhow::Result<RunningServer> {
             }
         }
     }
-    let writer = db::writer::Writer::open(&database_path(&opts.data_dir)).await?;
+    let writer = db::writer::Writer::open(&DataDir::new(&opts.data_dir).database()).await?;
     tokio::spawn(db::checkpoints(pool.clone(), Duration::from_millis(500)));
-    let state = AppState {
+    let flow = Participation::new(
         pool,
         writer,
-        studies: Arc::default(),
-        participants: Arc::default(),
-        plays: Arc::default(),
-        agents: Arc::new(RwLock::new(agents)),
-        config: Arc::new(WebConfig {
+        agents,
+        FlowConfig {
             max_step: opts.max_step,
             seed: opts.seed,
             lockstep: opts.learning == LearningMode::Lockstep,
-        }),
-        admin_token_hash: Arc::new(super::service::sha256_hex(&admin_token)),
+        },
+    );
+    let state = AppState {
+        flow,
+        admin_token_hash: Arc::new(crate::participation::secret::sha256_hex(&admin_token)),
         options: Arc::new(opts.clone()),
     };
     let listener =
@@ -271,13 +261,7 @@ impl RunningServer {
     pub async fn shutdown(self) -> anyhow::Result<()> {
         let _ = self.stop.send(());
         self.serving.await??;
-        let learners: Vec<Learner> = {
-            let agents = self.state.agents.read().expect("agents lock");
-            agents
-                .values()
-                .flat_map(|a| [a.rili.clone(), a.lili.clone()])
-                .collect()
-        };
+        let learners = self.state.flow.learners();
         tokio::task::spawn_blocking(move || -> anyhow::Result<()> {
             // All robots are asked at once and get one deadline between them.
             let asked: Vec<_> = learners.iter().map(|l| l.ask_to_stop()).collect();
@@ -294,8 +278,8 @@ impl RunningServer {
             Ok(())
         })
         .await??;
-        self.state.writer.close().await;
-        self.state.pool.close().await;
+        self.state.flow.writer.close().await;
+        self.state.flow.pool.close().await;
         Ok(())
     }
 }

@@ -200,28 +200,13 @@ fn defuse_formula(s: &str) -> std::borrow::Cow<'_, str> {
 
 /// Epoch milliseconds as ISO-8601 UTC with milliseconds: `2026-12-12T09:01:59.310Z`.
 pub fn iso8601(ms: i64) -> String {
-    let days = ms.div_euclid(86_400_000);
-    let in_day = ms.rem_euclid(86_400_000);
-    let (year, month, day) = civil_from_days(days);
-    let (h, m) = (in_day / 3_600_000, in_day / 60_000 % 60);
-    let (s, milli) = (in_day / 1000 % 60, in_day % 1000);
-    format!("{year:04}-{month:02}-{day:02}T{h:02}:{m:02}:{s:02}.{milli:03}Z")
-}
-
-/// The proleptic Gregorian date of a day count from 1970-01-01, after Howard Hinnant's
-/// `civil_from_days` (<https://howardhinnant.github.io/date_algorithms.html>): shift the year to
-/// start in March, so that the leap day ends it, then count 400-year eras of 146097 days.
-fn civil_from_days(days: i64) -> (i64, i64, i64) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097); // day of the era, 0..=146096
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365; // 0..=399
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100); // day of the March-based year
-    let mp = (5 * doy + 2) / 153; // March = 0
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    (year, month, day)
+    const FORMAT: &[time::format_description::BorrowedFormatItem<'_>] = time::macros::format_description!(
+        "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:3]Z"
+    );
+    time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(ms) * 1_000_000)
+        .ok()
+        .and_then(|t| t.format(FORMAT).ok())
+        .unwrap_or_else(|| format!("{ms} ms (out of range)"))
 }
 
 #[cfg(test)]
@@ -242,38 +227,6 @@ mod tests {
         ];
         for (ms, iso) in cases {
             assert_eq!(iso8601(ms), iso, "{ms}");
-        }
-    }
-
-    #[test]
-    fn every_day_of_four_centuries_follows_the_one_before() {
-        let mut prev = civil_from_days(-1);
-        for days in 0..146_097 {
-            let (y, m, d) = civil_from_days(days);
-            let leap = y % 4 == 0 && (y % 100 != 0 || y % 400 == 0);
-            let month_len = [
-                31,
-                28 + i64::from(leap),
-                31,
-                30,
-                31,
-                30,
-                31,
-                31,
-                30,
-                31,
-                30,
-                31,
-            ];
-            let next = if prev.2 < month_len[prev.1 as usize - 1] {
-                (prev.0, prev.1, prev.2 + 1)
-            } else if prev.1 < 12 {
-                (prev.0, prev.1 + 1, 1)
-            } else {
-                (prev.0 + 1, 1, 1)
-            };
-            assert_eq!((y, m, d), next, "day {days}");
-            prev = (y, m, d);
         }
     }
 

@@ -175,7 +175,7 @@ mod tests {
     fn upper_half_counts_per_index_only_inside_its_window() {
         let mut d = StudyData::new("tag", Game::Tag, 4, false);
         for k in 1..=4 {
-            for method in [Method::Rili, Method::Lili] {
+            for method in crate::study::ROBOTS {
                 let values = [
                     (Measure::UpperHalf, Some(1.0)),
                     (Measure::MatchingBlocks, Some(1.0)),

@@ -1,0 +1,237 @@
+//! `rili simulate` with the learning methods: the schedule, checkpoints and determinism.
+//!
+//! Small networks (through `--agent-config`) keep these fast; the schedule does not depend on
+//! the network sizes.
+
+use std::path::Path;
+
+use super::helpers::{csv_rows, last_json, rili_err, rili_ok};
+
+fn small_config(dir: &Path) -> String {
+    let path = dir.join("small.json");
+    std::fs::write(
+        &path,
+        r#"{"sac_hidden": 16, "rep_hidden": 8, "batch_windows": 4}"#,
+    )
+    .unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn learn(dir: &Path, method: &str, env: &str, n: &str, extra: &[&str]) -> serde_json::Value {
+    let config = small_config(dir);
+    let out = dir.join(format!("{method}-{env}-{n}"));
+    let args = [
+        &[
+            "simulate",
+            "--env",
+            env,
+            "--method",
+            method,
+            "--interactions",
+            n,
+            "--seed",
+            "1",
+        ][..],
+        &["--agent-config", &config, "--out", out.to_str().unwrap()],
+        extra,
+    ]
+    .concat();
+    last_json(&rili_ok(&args))
+}
+
+#[test]
+fn updates_start_at_interaction_52_and_come_ten_per_interaction() {
+    let dir = tempfile::tempdir().unwrap();
+    for method in ["rili", "lili", "sili", "sac", "oracle"] {
+        let summary = learn(dir.path(), method, "circle", "150", &[]);
+        assert_eq!(summary["updates"], 990, "{method}");
+        assert!(
+            summary["last_losses"]["sac"]["critic"].is_number(),
+            "{method}"
+        );
+    }
+    let summary = learn(dir.path(), "rili", "robot", "51", &[]);
+    assert_eq!(summary["updates"], 0);
+    let summary = learn(dir.path(), "rili", "robot", "52", &[]);
+    assert_eq!(summary["updates"], 10);
+}
+
+#[test]
+fn a_learning_run_is_the_same_run_after_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    learn(&a, "rili", "driving", "80", &[]);
+    learn(&b, "rili", "driving", "80", &[]);
+    let rows = |d: &Path| csv_rows(&d.join("rili-driving-80/interactions.csv"));
+    assert_eq!(rows(&a), rows(&b));
+}
+
+#[test]
+fn a_saved_agent_resumes_with_its_updates_and_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("ckpt");
+    let first = learn(
+        dir.path(),
+        "lili",
+        "blocks",
+        "60",
+        &["--save", ckpt.to_str().unwrap()],
+    );
+    assert_eq!(first["updates"], 90);
+    assert!(ckpt.join("agent.ckpt").exists() && ckpt.join("memory.bin").exists());
+    // Resuming: 60 stored already, so every one of the next 5 interactions updates 10 times.
+    let out = dir.path().join("resumed");
+    let stdout = rili_ok(&[
+        "simulate",
+        "--env",
+        "blocks",
+        "--method",
+        "lili",
+        "--interactions",
+        "5",
+        "--resume",
+        ckpt.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(last_json(&stdout)["updates"], 50);
+}
+
+#[test]
+fn resuming_from_another_method_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("ckpt");
+    learn(
+        dir.path(),
+        "sac",
+        "circle",
+        "5",
+        &["--save", ckpt.to_str().unwrap()],
+    );
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "circle",
+        "--method",
+        "rili",
+        "--interactions",
+        "5",
+        "--resume",
+        ckpt.to_str().unwrap(),
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("--resume") && err.contains("not a rili agent"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_bad_agent_config_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.json");
+    std::fs::write(&path, "{ not json").unwrap();
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "circle",
+        "--method",
+        "rili",
+        "--interactions",
+        "5",
+        "--agent-config",
+        path.to_str().unwrap(),
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(err.contains("--agent-config"), "{err}");
+    std::fs::write(&path, r#"{"sac_hiden": 16}"#).unwrap();
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "circle",
+        "--method",
+        "rili",
+        "--interactions",
+        "5",
+        "--agent-config",
+        path.to_str().unwrap(),
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("unknown hyper-parameter \"sac_hiden\""),
+        "{err}"
+    );
+}
+
+/// sha256 of `interactions.csv` of `rili simulate --env circle --method rili --interactions 600
+/// --seed 3 --threads 1` (the paper preset, the spec's full-size networks), as written before
+/// the presets existed, on x86-64 CPUs whose widest float kernels are AVX2 with FMA (gemm picks
+/// its kernels by the CPU, and AVX-512 ones round some products' last bits otherwise).
+const PAPER_600_AVX2: &str = "f418590bdfad2732e26a50430929d0da1830dd0954d469adfe2276500f5ed70b";
+
+fn paper_run(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
+    let out = dir.join(name);
+    let args = [
+        &[
+            "simulate",
+            "--env",
+            "circle",
+            "--method",
+            "rili",
+            "--interactions",
+            "600",
+            "--seed",
+            "3",
+            "--threads",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ][..],
+        extra,
+    ]
+    .concat();
+    rili_ok(&args);
+    std::fs::read(out.join("interactions.csv")).unwrap()
+}
+
+#[test]
+fn the_paper_presets_600_interactions_are_what_they_were_before_the_presets() {
+    use sha2::Digest;
+    let dir = tempfile::tempdir().unwrap();
+    let csv = paper_run(dir.path(), "default", &[]);
+    assert_eq!(csv.iter().filter(|b| **b == b'\n').count(), 601);
+    #[cfg(target_arch = "x86_64")]
+    let known = !std::arch::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let known = false;
+    if known {
+        let digest = format!("{:x}", sha2::Sha256::digest(&csv));
+        assert_eq!(digest, PAPER_600_AVX2, "the paper preset's run changed");
+    } else {
+        // No digest recorded for this CPU's kernels: the preset must at least be the spec's
+        // numbers, every one written out.
+        let spec = dir.path().join("spec.json");
+        std::fs::write(
+            &spec,
+            r#"{"z_dim": 10, "p_dim": 10, "rep_hidden": 64, "sac_hidden": 256, "batch_windows": 50,
+                "rep_lr": 0.001, "sac_lr": 0.0003, "gamma": 0.99, "tau": 0.005, "alpha": 0.2,
+                "random_interactions": 300, "learn_after": 50, "rep_reward_scale": 1.0,
+                "sac_reward_scale": 1.0, "critic_layer_norm": false, "auto_alpha": false,
+                "critic_updates": 1}"#,
+        )
+        .unwrap();
+        let explicit = paper_run(
+            dir.path(),
+            "explicit",
+            &["--agent-config", spec.to_str().unwrap()],
+        );
+        assert_eq!(csv, explicit, "the paper preset is not the spec's numbers");
+        eprintln!("no recorded digest for this CPU's kernels: checked against the spec's numbers");
+    }
+}

@@ -1,0 +1,245 @@
+//! `rili simulate` with the fixed policies: files, summary, seeding and bad arguments.
+
+use super::helpers::{csv_rows, last_json, rili_err, rili_ok};
+
+fn simulate(env: &str, method: &str, n: &str, seed: &str, out: &std::path::Path) -> String {
+    rili_ok(&[
+        "simulate",
+        "--env",
+        env,
+        "--method",
+        method,
+        "--interactions",
+        n,
+        "--seed",
+        seed,
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
+#[test]
+fn simulate_writes_one_row_per_interaction_and_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let stdout = simulate("circle", "random", "250", "3", &out);
+    let rows = csv_rows(&out.join("interactions.csv"));
+    assert_eq!(rows[0], ["interaction", "partner", "reward", "distance"]);
+    assert_eq!(rows.len(), 251);
+    assert_eq!(rows[1][0], "1");
+    assert_eq!(rows[250][0], "250");
+
+    let printed = last_json(&stdout);
+    let stored: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "env",
+        "method",
+        "seed",
+        "interactions",
+        "partners_met",
+        "mean_reward",
+        "mean_reward_last_1000",
+        "updates",
+    ] {
+        assert_eq!(printed[key], stored[key], "{key}");
+    }
+    assert_eq!(printed["env"], "circle");
+    assert_eq!(printed["method"], "random");
+    assert_eq!(printed["interactions"], 250);
+    assert_eq!(printed["updates"], 0);
+    let mean: f64 = rows[1..]
+        .iter()
+        .map(|r| r[2].parse::<f64>().unwrap())
+        .sum::<f64>()
+        / 250.0;
+    let reported = printed["mean_reward"].as_f64().unwrap();
+    assert!(
+        (mean - reported).abs() < 1e-6 * mean.abs(),
+        "{mean} vs {reported}"
+    );
+    // Fewer than 1,000 interactions: the last-1,000 mean is the mean of all.
+    assert_eq!(printed["mean_reward_last_1000"], printed["mean_reward"]);
+}
+
+#[test]
+fn each_environment_writes_its_own_measures() {
+    let dir = tempfile::tempdir().unwrap();
+    for (env, measures) in [
+        ("tag", vec!["distance", "caught", "upper_half"]),
+        ("blocks", vec!["robot_block", "human_block", "match"]),
+        ("driving", vec!["collision", "other_x"]),
+        ("robot", vec!["goal", "final_distance"]),
+        ("circle-n", vec!["distance"]),
+        ("circle-ood", vec!["distance"]),
+    ] {
+        let out = dir.path().join(env);
+        simulate(env, "zero", "20", "1", &out);
+        let rows = csv_rows(&out.join("interactions.csv"));
+        assert_eq!(&rows[0][3..], measures.as_slice(), "{env}");
+        assert_eq!(rows.len(), 21, "{env}");
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_run_and_another_seed_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, seed: &str| {
+        let out = dir.path().join(name);
+        simulate("driving", "random", "300", seed, &out);
+        std::fs::read_to_string(out.join("interactions.csv")).unwrap()
+    };
+    assert_eq!(run("a", "5"), run("b", "5"));
+    assert_ne!(run("a", "5"), run("c", "6"));
+}
+
+#[test]
+fn circle_n_meets_a_new_partner_at_each_switch() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("n");
+    let args = [
+        "simulate",
+        "--env",
+        "circle-n",
+        "--method",
+        "zero",
+        "--interactions",
+        "400",
+        "--switch",
+        "1",
+        "--out",
+    ];
+    let stdout = rili_ok(&[&args[..], &[out.to_str().unwrap()]].concat());
+    // With certain switching every interaction brings a brand-new partner.
+    assert_eq!(last_json(&stdout)["partners_met"], 400);
+    let out0 = dir.path().join("n0");
+    let stdout = rili_ok(
+        &[
+            &args[..7],
+            &["--switch", "0", "--out", out0.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert_eq!(last_json(&stdout)["partners_met"], 1);
+}
+
+#[test]
+fn an_unknown_environment_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "pong",
+        "--method",
+        "zero",
+        "--interactions",
+        "5",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(err.contains("--env") && err.contains("pong"), "{err}");
+}
+
+#[test]
+fn zero_interactions_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "circle",
+        "--method",
+        "zero",
+        "--interactions",
+        "0",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(err.contains("--interactions"), "{err}");
+}
+
+#[test]
+fn a_switch_probability_outside_zero_to_one_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for bad in ["1.5", "-0.1", "often"] {
+        let err = rili_err(&[
+            "simulate",
+            "--env",
+            "circle",
+            "--method",
+            "zero",
+            "--interactions",
+            "5",
+            "--switch",
+            bad,
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(err.contains("--switch"), "{bad}: {err}");
+    }
+}
+
+#[test]
+fn a_thread_count_other_than_one_or_two_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for bad in ["0", "3", "many"] {
+        let err = rili_err(&[
+            "simulate",
+            "--env",
+            "circle",
+            "--method",
+            "sac",
+            "--interactions",
+            "5",
+            "--threads",
+            bad,
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(err.contains("--threads"), "{bad}: {err}");
+        assert!(!dir.path().join("interactions.csv").exists());
+    }
+}
+
+#[test]
+fn an_unwritable_output_directory_is_refused_by_name_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    // A directory cannot be made below a plain file.
+    let file = dir.path().join("plain-file");
+    std::fs::write(&file, "keep me").unwrap();
+    let out = file.join("run");
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "circle",
+        "--method",
+        "zero",
+        "--interactions",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(err.contains("--out"), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+}
+
+#[test]
+fn learning_flags_need_a_learning_method() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = rili_err(&[
+        "simulate",
+        "--env",
+        "circle",
+        "--method",
+        "random",
+        "--interactions",
+        "5",
+        "--save",
+        dir.path().to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("--save") && err.contains("learning method"),
+        "{err}"
+    );
+}
