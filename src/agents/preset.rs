@@ -83,16 +83,9 @@ mod tests {
     use super::super::{Agent, Interaction, Method};
     use super::*;
     use crate::agents::fill_memory;
+    use crate::agents::tests::small;
     use crate::envs::{EnvConfig, EnvKind};
     use crate::rng::SeededRng;
-
-    fn small() -> AgentConfig {
-        AgentConfig::new()
-            .with_sac_hidden(32)
-            .with_rep_hidden(16)
-            .with_batch_windows(8)
-            .with_random_interactions(0)
-    }
 
     fn filled(method: Method, config: AgentConfig, n: usize) -> (Agent, SeededRng) {
         let spec = EnvKind::Circle.build(EnvConfig::default()).spec().clone();

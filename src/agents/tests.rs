@@ -11,7 +11,8 @@ use super::*;
 use crate::agents::fill_memory;
 use crate::envs::{EnvConfig, EnvKind, HORIZON};
 
-fn small() -> AgentConfig {
+/// Small networks and no random start, for the agents' unit tests.
+pub(super) fn small() -> AgentConfig {
     AgentConfig::new()
         .with_sac_hidden(32)
         .with_rep_hidden(16)

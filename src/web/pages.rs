@@ -108,6 +108,7 @@ pub async fn static_file(Path(file): Path<String>) -> Response {
         "study.js" => (include_str!("../../static/study.js"), "text/javascript"),
         "tag.js" => (include_str!("../../static/tag.js"), "text/javascript"),
         "blocks.js" => (include_str!("../../static/blocks.js"), "text/javascript"),
+        "animate.js" => (include_str!("../../static/animate.js"), "text/javascript"),
         "style.css" => (include_str!("../../static/style.css"), "text/css"),
         _ => return ApiError::NotFound(format!("no static file {file:?}")).into_response(),
     };

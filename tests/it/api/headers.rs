@@ -3,12 +3,13 @@
 use super::helpers::TestApp;
 
 /// Every kind of response the server gives, with its expected status.
-const PATHS: [(&str, u16); 7] = [
+const PATHS: [(&str, u16); 8] = [
     ("/", 200),
     ("/s/tag", 200),
     ("/admin", 200),
     ("/static/style.css", 200),
     ("/static/study.js", 200),
+    ("/static/animate.js", 200),
     ("/api/admin/studies", 401),
     ("/no/such/page", 404),
 ];
