@@ -18,7 +18,7 @@ pub mod web;
 ///
 /// One update allocates and frees many tensors of about 0.5 MiB; with glibc's defaults these
 /// go back to the kernel (`munmap`, or a trim of the heap) and return as fresh pages, and the
-/// page faults took 7% of an update (see the README, Benchmarks). The binary calls
+/// page faults took 7% of an update (docs/design.md). The binary calls
 /// this once at start; memory use stays bounded by the largest working set.
 pub fn tune_allocator() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]

@@ -1,7 +1,7 @@
-//! The simulation driver: one method plays one environment for N interactions (no I/O).
+//! The simulation driver: one player plays one environment for N interactions (no I/O).
 //!
-//! `rili simulate`, the benches and the tests all run experiments through [`Simulation`], so
-//! the numbers in the README come from the same loop a user runs.
+//! `rili simulate`, `rili experiment`, the benches and the tests all run through [`Simulation`],
+//! so the numbers in EXPERIMENTS.md and docs/ come from the same loop a user runs.
 
 use std::collections::{BTreeSet, VecDeque};
 

@@ -20,9 +20,9 @@
 //! does (a test's tiny layer, and the agents' sizes, where a learning run parts from burn's
 //! layers' run like another rounding).
 //!
-//! (A first version took tanh's derivative as `1 − tanh²`: the same function, but it rounds to
-//! exactly 0 for saturated units, where the formula's chain gives about 1e-8, which Adam scales
-//! up to steps of about the learning rate; see the README's learning runs.)
+//! (tanh's derivative comes through the formula's chain, not as `1 − tanh²`: the same function,
+//! but `1 − tanh²` rounds to exactly 0 for saturated units, where the chain gives about 1e-8,
+//! which Adam scales up to steps of about the learning rate.)
 
 // burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
 #![allow(deprecated)]

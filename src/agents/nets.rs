@@ -264,8 +264,8 @@ pub fn fast_tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
 ///
 /// After some hundreds of updates, some values of a learning step fall into the subnormal
 /// range, where each operation on them is many times slower: without this, an update's median
-/// time rose by about a quarter after the first 800 updates and stayed there (see the README,
-/// Benchmarks). What changes is only what lies below 1.2e-38 in size.
+/// time rose by about a quarter after the first 800 updates and stayed there (docs/design.md).
+/// What changes is only what lies below 1.2e-38 in size.
 pub fn flush_subnormals() {
     #[cfg(target_arch = "x86_64")]
     {

@@ -36,7 +36,7 @@ pub enum What {
         iters: u64,
         /// Untimed updates before the timed ones, to time trained networks rather than fresh
         /// ones (long runs met slow subnormal floats after some hundreds of updates before
-        /// they were flushed; see the README).
+        /// they were flushed; docs/design.md).
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
         warmup: u64,
         /// Threads the update may use: 1, or 2 (each SAC step's batch in two halves side by

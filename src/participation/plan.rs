@@ -171,7 +171,7 @@ pub(super) async fn make_plan(
         };
         let seed = flow.config.seed ^ ((p.id as u64) << 20) ^ ((block as u64) << 16) ^ idx as u64;
         let updates = planner.updates();
-        // About 0.1 ms, yet off the async workers: inline measured slower under load (README).
+        // About 0.1 ms, yet off the async workers: inline measured slower under load (docs/design.md).
         let plan: Plan = tokio::task::spawn_blocking(move || {
             let mut rng = SeededRng::seed_from_u64(seed);
             planner.plan(

@@ -1,4 +1,4 @@
-//! The JSON API used by the pages and the bots (documented in the README).
+//! The JSON API used by the pages and the bots (documented in docs/api.md).
 
 use axum::Json;
 use axum::extract::{Path, State};
