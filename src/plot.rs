@@ -33,6 +33,12 @@ pub fn method_color(method: &str) -> RGBColor {
     }
 }
 
+/// `c` halfway to white: the people's bars beside their robot's.
+pub fn lighter(c: RGBColor) -> RGBColor {
+    let half = |x: u8| ((u16::from(x) + 255) / 2) as u8;
+    RGBColor(half(c.0), half(c.1), half(c.2))
+}
+
 /// The name of a method in figures.
 pub fn method_label(method: &str) -> String {
     match method {

@@ -15,7 +15,6 @@ use crate::db::tally::{self, Count, Curve, Picker};
 use crate::db::{participant, study};
 use crate::participation::secret::token_matches;
 use crate::plot;
-use crate::stats::summary::figures::Chart;
 use crate::study::learner::LearnerStatus;
 use crate::study::{Arm, Game, Phase, ROBOTS};
 
@@ -80,7 +79,7 @@ pub struct TestCells {
 }
 
 impl AnalysisPage {
-    fn of(slug: String, a: &crate::stats::summary::Analysis) -> AnalysisPage {
+    fn of(slug: String, a: &crate::stats::summary::Analysis, figures: Vec<Figure>) -> AnalysisPage {
         use crate::stats::summary::Descriptive;
         use crate::stats::wilcoxon::format_p;
         let descriptive = |d: &Descriptive| match (d.mean, d.sd) {
@@ -150,7 +149,7 @@ impl AnalysisPage {
             block_frequency,
             descriptives: a.descriptives,
             convention: a.convention,
-            figures: Vec::new(),
+            figures,
         }
     }
 }
@@ -173,25 +172,14 @@ pub async fn show_analysis(
     let data = crate::db::export::analysis_data(&mut tx, &s, q.include_bots).await?;
     tx.rollback().await?;
     let analysis = crate::stats::summary::analyze(&data);
-    let mut page = AnalysisPage::of(slug, &analysis);
-    page.figures = crate::stats::summary::figures::of(&data)
+    let figures = crate::stats::summary::figures::of(&data)
         .iter()
-        .map(|f| {
-            let svg = match &f.chart {
-                Chart::Line(c) => plot::line_chart_svg(c),
-                Chart::Bars(c) => plot::bar_chart_svg(c),
-            };
-            Figure::new(&title_of(&f.chart), svg)
-        })
+        .map(|f| Figure::new(f.chart.title(), f.chart.svg()))
         .collect::<Result<_, _>>()?;
-    Ok(render(&page, StatusCode::OK))
-}
-
-fn title_of(chart: &Chart) -> String {
-    match chart {
-        Chart::Line(c) => c.title.clone(),
-        Chart::Bars(c) => c.title.clone(),
-    }
+    Ok(render(
+        &AnalysisPage::of(slug, &analysis, figures),
+        StatusCode::OK,
+    ))
 }
 
 /// The login form.

@@ -2,6 +2,7 @@
 
 mod bench;
 mod crash;
+mod dryrun;
 mod experiment;
 pub mod helpers;
 mod learning;

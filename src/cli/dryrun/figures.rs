@@ -149,18 +149,11 @@ pub fn draw(
                     })
                     .collect()
             };
-            let light = |c: plotters::style::RGBColor| {
-                plotters::style::RGBColor(
-                    ((c.0 as u16 + 255) / 2) as u8,
-                    ((c.1 as u16 + 255) / 2) as u8,
-                    ((c.2 as u16 + 255) / 2) as u8,
-                )
-            };
             let mut groups = Vec::new();
             for m in METHODS {
                 groups.push((
                     format!("people with {}", method_label(m)),
-                    light(method_color(m)),
+                    plot::lighter(method_color(m)),
                     share(m, &|r| r.human_block),
                     vec![0.0; N_BLOCKS],
                 ));

@@ -3,7 +3,7 @@
 //! interaction within a block, and for blocks the Block Frequency of people and robots.
 
 use super::{Measure, StudyData};
-use crate::plot::{BarChart, LineChart, Series, method_color, method_label};
+use crate::plot::{BarChart, LineChart, Series, lighter, method_color, method_label};
 use crate::study::{Game, ROBOTS};
 
 /// A chart of an analysis.
@@ -13,6 +13,24 @@ pub enum Chart {
     Line(LineChart),
     /// Bars per robot.
     Bars(BarChart),
+}
+
+impl Chart {
+    /// The title above the chart.
+    pub fn title(&self) -> &str {
+        match self {
+            Chart::Line(c) => &c.title,
+            Chart::Bars(c) => &c.title,
+        }
+    }
+
+    /// The chart as an SVG document in memory.
+    pub fn svg(&self) -> anyhow::Result<String> {
+        match self {
+            Chart::Line(c) => crate::plot::line_chart_svg(c),
+            Chart::Bars(c) => crate::plot::bar_chart_svg(c),
+        }
+    }
 }
 
 /// One figure: the stem of its files, and its chart.
@@ -31,12 +49,6 @@ fn measures(game: Game) -> (Measure, Measure) {
         Game::Tag => (Measure::TimesCaught, Measure::Distance),
         Game::Blocks => (Measure::MatchingBlocks, Measure::MatchingBlocks),
     }
-}
-
-/// A colour halfway to white, for the people's bars beside their robot's.
-fn light(c: plotters::style::RGBColor) -> plotters::style::RGBColor {
-    let half = |x: u8| ((u16::from(x) + 255) / 2) as u8;
-    plotters::style::RGBColor(half(c.0), half(c.1), half(c.2))
 }
 
 /// The figures of `data`, in the paper's order.
@@ -115,7 +127,7 @@ pub fn of(data: &StudyData) -> Vec<Figure> {
             let blocks = counts.participant.len();
             groups.push((
                 format!("people with {label}"),
-                light(color),
+                lighter(color),
                 share(&counts.participant),
                 vec![0.0; blocks],
             ));

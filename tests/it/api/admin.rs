@@ -45,13 +45,7 @@ async fn the_admin_api_opens_only_with_the_admin_token() {
 async fn a_generated_admin_token_is_kept_private_and_reused() {
     let dir = tempfile::tempdir().unwrap();
     let mut app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
-    let token = app
-        .server
-        .as_ref()
-        .unwrap()
-        .new_admin_token
-        .clone()
-        .unwrap();
+    let token = app.new_admin_token();
     let file = rili::db::DataDir::new(dir.path()).admin_token();
     assert_eq!(std::fs::read_to_string(&file).unwrap().trim(), token);
     #[cfg(unix)]
@@ -96,13 +90,7 @@ async fn a_given_admin_token_replaces_the_generated_one() {
 async fn the_dashboard_needs_a_login_with_the_admin_token() {
     let dir = tempfile::tempdir().unwrap();
     let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
-    let token = app
-        .server
-        .as_ref()
-        .unwrap()
-        .new_admin_token
-        .clone()
-        .unwrap();
+    let token = app.new_admin_token();
     let (p, _) = app.enter("tag", json!({"bot": true})).await;
     let no_redirects = reqwest::Client::builder()
         .redirect(reqwest::redirect::Policy::none())
@@ -202,13 +190,7 @@ async fn the_dashboard_needs_a_login_with_the_admin_token() {
 async fn the_admin_export_and_analysis_serve_what_is_stored() {
     let dir = tempfile::tempdir().unwrap();
     let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
-    let token = app
-        .server
-        .as_ref()
-        .unwrap()
-        .new_admin_token
-        .clone()
-        .unwrap();
+    let token = app.new_admin_token();
     let cfg = rili::bots::BotConfig {
         url: app.base.clone(),
         study: "tag".into(),
@@ -330,13 +312,7 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
 async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_participant() {
     let dir = tempfile::tempdir().unwrap();
     let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
-    let token = app
-        .server
-        .as_ref()
-        .unwrap()
-        .new_admin_token
-        .clone()
-        .unwrap();
+    let token = app.new_admin_token();
     let t = Some(token.as_str());
     let good = json!({"slug": "tag-pilot", "game": "tag", "interactions_per_method": 6, "practice_interactions": 0,
                       "completion_url": "https://example.org/done?cc="});

@@ -76,6 +76,12 @@ impl TestApp {
         }
     }
 
+    /// The admin token the server generated at its first start.
+    pub fn new_admin_token(&self) -> String {
+        let server = self.server.as_ref().expect("a running server");
+        server.new_admin_token.clone().expect("a new admin token")
+    }
+
     pub fn url(&self, path: &str) -> String {
         format!("{}{path}", self.base)
     }

@@ -37,12 +37,18 @@ pub fn last_json(stdout: &str) -> serde_json::Value {
     serde_json::from_str(line).unwrap_or_else(|e| panic!("last line {line:?} is not JSON: {e}"))
 }
 
-/// The rows of a CSV file, header first.
+/// The rows of a CSV file (RFC 4180, read by the `csv` crate), header first; every row as wide
+/// as the header.
 pub fn csv_rows(path: &Path) -> Vec<Vec<String>> {
-    std::fs::read_to_string(path)
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_path(path)
         .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()))
-        .lines()
-        .map(|l| l.split(',').map(str::to_string).collect())
+        .records()
+        .map(|r| {
+            let r = r.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            r.iter().map(str::to_string).collect()
+        })
         .collect()
 }
 

@@ -8,7 +8,7 @@ use rili::web::server::{self, RunningServer, ServerOptions};
 use serde_json::{Value, json};
 
 pub use crate::api::helpers::options;
-pub use crate::cli::helpers::{rili_err, rili_ok};
+pub use crate::cli::helpers::{csv_rows, rili_err, rili_ok};
 
 /// The real server on a loopback port.
 pub struct TestApp {
@@ -133,9 +133,7 @@ pub struct Csv {
 
 impl Csv {
     pub fn read(path: &Path) -> Csv {
-        let text = std::fs::read_to_string(path)
-            .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-        let mut records = parse_csv(&text).into_iter();
+        let mut records = csv_rows(path).into_iter();
         let header = records.next().expect("a header row");
         let rows: Vec<Vec<String>> = records.collect();
         for (i, r) in rows.iter().enumerate() {
@@ -162,40 +160,6 @@ impl Csv {
             .position(|h| h == name)
             .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header))
     }
-}
-
-/// RFC 4180: commas separate, double quotes quote (also line breaks), `""` is a quote inside.
-pub fn parse_csv(text: &str) -> Vec<Vec<String>> {
-    let (mut records, mut record, mut field) = (Vec::new(), Vec::new(), String::new());
-    let (mut quoted, mut chars) = (false, text.chars().peekable());
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                chars.next();
-                field.push('"');
-            }
-            ('"', true) => quoted = false,
-            ('"', false) => {
-                assert!(
-                    field.is_empty(),
-                    "a quote inside an unquoted field: {field}"
-                );
-                quoted = true;
-            }
-            (',', false) => record.push(std::mem::take(&mut field)),
-            ('\n', false) => {
-                record.push(std::mem::take(&mut field));
-                records.push(std::mem::take(&mut record));
-            }
-            _ => field.push(c),
-        }
-    }
-    assert!(!quoted, "a quoted field is not closed");
-    if !field.is_empty() || !record.is_empty() {
-        record.push(field);
-        records.push(record);
-    }
-    records
 }
 
 /// The JSON Lines of a file.

@@ -1,0 +1,74 @@
+//! `rili dryrun` at tiny sizes: it plays the study through a real server, verifies the stored
+//! data and writes the exports, the analysis, its record and the paper's figures.
+
+use super::helpers::{csv_rows, rili_err, rili_ok};
+
+fn json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn a_tiny_dry_run_of_each_study_writes_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    for (game, extra, figures) in [
+        ("tag", vec![], ["tag-times-caught", "tag-distance"]),
+        (
+            "blocks",
+            vec!["--pretrain-interactions", "60"],
+            ["blocks-matching", "blocks-frequency"],
+        ),
+    ] {
+        let out = dir.path().join(game);
+        let out_s = out.to_str().unwrap();
+        let mut args = vec![
+            "dryrun",
+            game,
+            "--out",
+            out_s,
+            "--participants",
+            "2",
+            "--interactions-per-robot",
+            "3",
+            "--seed",
+            "4",
+        ];
+        args.extend(extra);
+        rili_ok(&args);
+        let record = json(&out.join("dryrun.json"));
+        assert_eq!(record["participants"], 2, "{record}");
+        assert_eq!(record["bots"]["verified"], true, "{record}");
+        assert_eq!(record["bots"]["interactions_acknowledged"], 2 * 2 * 3);
+        for (_, status) in record["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| (&r[0], &r[1]))
+        {
+            assert_eq!(status["behind"], 0, "lockstep keeps the schedule: {status}");
+        }
+        let analysis = json(&out.join("analysis.json"));
+        assert_eq!(analysis["completed_pairs"], 2, "{analysis}");
+        let rows = csv_rows(&out.join("interactions.csv"));
+        assert_eq!(
+            rows.len() - 1,
+            2 * 2 * 3,
+            "the study's interactions, practice left out"
+        );
+        for f in figures {
+            for ext in ["png", "svg"] {
+                let path = out.join(format!("{f}.{ext}"));
+                let size = std::fs::metadata(&path).map_or(0, |m| m.len());
+                assert!(size > 1000, "{} is missing or nearly empty", path.display());
+            }
+        }
+    }
+    // A directory that is already a dry run's is refused, and left as it was.
+    let again = rili_err(&[
+        "dryrun",
+        "tag",
+        "--out",
+        dir.path().join("tag").to_str().unwrap(),
+    ]);
+    assert!(again.contains("--out"), "{again}");
+}
