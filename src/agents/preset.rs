@@ -7,9 +7,19 @@ use super::AgentConfig;
 /// The named sets of hyper-parameters: the paper's, and the `fast` one meant to learn in fewer
 /// interactions (docs/fast.md: its values and how far they are measured).
 #[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+    sqlx::Type,
 )]
 #[serde(rename_all = "kebab-case")]
+#[sqlx(rename_all = "lowercase")]
 pub enum Preset {
     /// The paper's settings (`spec/agents.md`), bit for bit.
     Paper,
@@ -31,15 +41,29 @@ impl Preset {
 
     /// The hyper-parameters of the preset.
     pub fn config(self) -> AgentConfig {
+        self.apply(AgentConfig::new())
+    }
+
+    /// `base` with the preset's changes over the paper's settings (`paper` changes nothing):
+    /// a server whose base has smaller networks keeps them under either preset.
+    pub fn apply(self, base: AgentConfig) -> AgentConfig {
         match self {
-            Self::Paper => AgentConfig::new(),
+            Self::Paper => base,
             // The scalings and learned α of docs/fast.md; the fast experiment's ablation is
             // what decides them.
-            Self::Fast => AgentConfig::new()
+            Self::Fast => base
                 .with_rep_reward_scale(0.01)
                 .with_sac_reward_scale(0.01)
                 .with_auto_alpha(true),
         }
+    }
+
+    /// The preset of this name (`paper`, `fast`), or an error naming the ones there are.
+    pub fn parse(name: &str) -> Result<Preset, String> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| format!("preset must be paper or fast, not {name:?}"))
     }
 }
 
@@ -119,6 +143,35 @@ mod tests {
         let header =
             super::super::checkpoint::parse_header(&serde_json::to_vec(&header).unwrap()).unwrap();
         assert_eq!(header.config, Preset::Paper.config());
+    }
+
+    #[test]
+    fn a_preset_applies_its_changes_over_any_base() {
+        assert_eq!(Preset::Paper.apply(small()), small());
+        let fast = Preset::Fast.apply(small());
+        assert_eq!(fast.sac_hidden, small().sac_hidden);
+        let changed = fast_keys(&small(), &fast);
+        assert_eq!(
+            changed,
+            fast_keys(&AgentConfig::new(), &Preset::Fast.config())
+        );
+        assert_eq!(
+            changed,
+            ["auto_alpha", "rep_reward_scale", "sac_reward_scale"]
+        );
+        assert_eq!(Preset::parse("fast"), Ok(Preset::Fast));
+        let err = Preset::parse("Fast").unwrap_err();
+        assert_eq!(err, "preset must be paper or fast, not \"Fast\"");
+    }
+
+    /// The keys where two configurations differ.
+    fn fast_keys(a: &AgentConfig, b: &AgentConfig) -> Vec<String> {
+        let (a, b) = (
+            serde_json::to_value(a).unwrap(),
+            serde_json::to_value(b).unwrap(),
+        );
+        let (a, b) = (a.as_object().unwrap(), b.as_object().unwrap());
+        a.keys().filter(|k| a[*k] != b[*k]).cloned().collect()
     }
 
     #[test]

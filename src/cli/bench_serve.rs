@@ -113,6 +113,7 @@ pub async fn run(
         seed: 0,
         save_every: Duration::from_secs(60),
         agent_config: AgentConfig::new(),
+        preset: None,
         admin_token: Some("bench-admin-token-0000".to_string()),
         learning: Default::default(),
     };

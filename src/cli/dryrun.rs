@@ -136,7 +136,8 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
         max_step: crate::participation::DEFAULT_MAX_STEP,
         seed: opts.seed,
         save_every: Duration::from_secs(60),
-        agent_config: opts.preset.config(),
+        agent_config: crate::agents::AgentConfig::new(),
+        preset: Some(opts.preset),
         admin_token: Some(token.clone()),
         learning: opts.learning,
     };
@@ -259,7 +260,7 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
     // Exports, the analysis and the figures, from the stored data.
     let pool = crate::db::connect(&crate::db::DataDir::new(data).database()).await?;
     let s = study::by_slug(&pool, slug).await?.context("the study")?;
-    super::export::write_all(&pool, &s, &opts.out, Format::Csv, true).await?;
+    super::export::write_all(&pool, &s, data, &opts.out, Format::Csv, true).await?;
     let mut tx = pool.begin().await?;
     let analysis = summary::analyze(&export::analysis_data(&mut tx, &s, true).await?);
     tx.rollback().await?;

@@ -22,7 +22,7 @@ pub struct Opts {
     /// csv (with a header row) or json (JSON Lines, one object a line).
     #[arg(long, value_enum, default_value = "csv")]
     pub format: Format,
-    /// Directory to write the four files into (created if needed).
+    /// Directory to write the files into (created if needed).
     #[arg(long)]
     pub out: PathBuf,
     /// Include simulated participants (left out by default).
@@ -30,14 +30,22 @@ pub struct Opts {
     pub include_bots: bool,
 }
 
-/// Writes `interactions`, `participants`, `participants_external` and `paired`.
+/// Writes `interactions`, `participants`, `participants_external`, `paired` and `study.json`.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
     runtime.block_on(async {
         let (pool, study) = open_study(&opts.data_dir, &opts.study).await?;
-        let written = write_all(&pool, &study, &opts.out, opts.format, opts.include_bots).await;
+        let written = write_all(
+            &pool,
+            &study,
+            &opts.data_dir,
+            &opts.out,
+            opts.format,
+            opts.include_bots,
+        )
+        .await;
         pool.close().await;
         for (path, rows) in written? {
             println!("{}: {rows} rows", path.display());
@@ -47,11 +55,13 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
 }
 
 /// The four exports of `study` into the directory `out` (created if needed), from one read
-/// transaction so that they are one snapshot even while the server writes; returns each file
+/// transaction so that they are one snapshot even while the server writes, and `study.json`
+/// (the study and what its robots' checkpoints in `data_dir` say of them); returns each file
 /// with its rows.
 pub async fn write_all(
     pool: &SqlitePool,
     study: &StudyRow,
+    data_dir: &Path,
     out: &Path,
     format: Format,
     include_bots: bool,
@@ -84,7 +94,32 @@ pub async fn write_all(
         written.push((path, rows));
     }
     tx.rollback().await?;
+    let path = out.join("study.json");
+    let record = serde_json::to_string_pretty(&study_record(study, data_dir)?)? + "\n";
+    std::fs::write(&path, record)
+        .with_context(|| format!("--out: cannot write {}", path.display()))?;
+    written.push((path, 1));
     Ok(written)
+}
+
+/// `study.json`: the study's row (its preset among it) and, per robot, its checkpoint's header
+/// (method, updates, interactions seen, every hyper-parameter), `null` before its first save.
+fn study_record(study: &StudyRow, data_dir: &Path) -> anyhow::Result<serde_json::Value> {
+    let mut robots = serde_json::Map::new();
+    for m in crate::study::ROBOTS {
+        let path = crate::db::DataDir::new(data_dir)
+            .agent_stem(&study.slug, m)
+            .with_extension("ckpt");
+        let header = if path.exists() {
+            let h = crate::agents::Agent::read_header(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            serde_json::to_value(h)?
+        } else {
+            serde_json::Value::Null
+        };
+        robots.insert(m.name().to_string(), header);
+    }
+    Ok(serde_json::json!({ "study": study, "robots": robots }))
 }
 
 /// Opens the database of a data directory (never creating one) and finds a study in it.

@@ -28,6 +28,10 @@ pub struct Opts {
     /// Seed of the agents.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// The robots' hyper-parameters when this creates the data directory's studies (as for
+    /// `serve`); a study created with another preset is refused.
+    #[arg(long, value_enum)]
+    pub preset: Option<crate::agents::Preset>,
 }
 
 /// Pretrains both robots at once (one core each) and saves their checkpoints.
@@ -43,6 +47,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         save_every_s: 60,
         admin_token: None,
         learning: Default::default(),
+        preset: opts.preset,
     };
     let server_opts: ServerOptions = serve.server_options();
     let runtime = tokio::runtime::Builder::new_multi_thread()

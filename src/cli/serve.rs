@@ -4,7 +4,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::agents::AgentConfig;
+use crate::agents::{AgentConfig, Preset};
 use crate::study::learner::LearningMode;
 use crate::web::server::{self, ServerOptions};
 
@@ -45,6 +45,10 @@ pub struct Opts {
     /// (before each plan a robot has done every update its schedule asks for).
     #[arg(long, value_enum, default_value_t = LearningMode::Background)]
     pub learning: LearningMode,
+    /// The robots' hyper-parameters in the studies created at first start: `paper` (the
+    /// default) or `fast` (docs/fast.md). A later start with another preset is refused.
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
 }
 
 impl Opts {
@@ -61,6 +65,7 @@ impl Opts {
             seed: self.seed,
             save_every: Duration::from_secs(self.save_every_s.max(1)),
             agent_config: AgentConfig::new(),
+            preset: self.preset,
             admin_token: self.admin_token.clone(),
             learning: self.learning,
         }

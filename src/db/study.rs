@@ -2,6 +2,7 @@
 
 use sqlx::SqliteExecutor;
 
+use crate::agents::Preset;
 use crate::study::Game;
 
 /// One study.
@@ -25,6 +26,8 @@ pub struct StudyRow {
     pub open: bool,
     /// Creation time, epoch ms.
     pub created_ms: i64,
+    /// The hyper-parameters its robots learn with.
+    pub preset: Preset,
 }
 
 /// What a new study needs.
@@ -42,6 +45,8 @@ pub struct NewStudy<'a> {
     pub consent_text: &'a str,
     /// Completion URL.
     pub completion_url: Option<&'a str>,
+    /// The robots' hyper-parameters.
+    pub preset: Preset,
 }
 
 /// Inserts a study unless one with that slug exists; returns whether it was new.
@@ -52,7 +57,8 @@ pub async fn insert_if_absent(
 ) -> sqlx::Result<bool> {
     let done = sqlx::query(
         "insert into study (slug, game, interactions_per_method, practice_interactions, consent_text, \
-         completion_url, open, created_ms) values (?, ?, ?, ?, ?, ?, 1, ?) on conflict (slug) do nothing",
+         completion_url, open, created_ms, preset) values (?, ?, ?, ?, ?, ?, 1, ?, ?) \
+         on conflict (slug) do nothing",
     )
     .bind(s.slug)
     .bind(s.game)
@@ -61,6 +67,7 @@ pub async fn insert_if_absent(
     .bind(s.consent_text)
     .bind(s.completion_url)
     .bind(now_ms)
+    .bind(s.preset)
     .execute(db)
     .await?;
     Ok(done.rows_affected() == 1)

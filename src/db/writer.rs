@@ -259,6 +259,7 @@ mod tests {
             practice_interactions: 0,
             consent_text: "ok",
             completion_url: None,
+            preset: crate::agents::Preset::Paper,
         };
         study::insert_if_absent(&pool, &new, 0).await.unwrap();
         let s = study::by_slug(&pool, "tag").await.unwrap().unwrap();

@@ -248,6 +248,8 @@ pub struct StudyView {
     pub open: bool,
     /// How the robots learn.
     pub learning: &'static str,
+    /// The robots' hyper-parameters.
+    pub preset: &'static str,
     /// Participants.
     pub people: Vec<PersonRow>,
     /// Finished per order.
@@ -332,6 +334,7 @@ pub async fn show_dashboard(
                 crate::study::learner::LearningMode::Background => "background",
                 crate::study::learner::LearningMode::Lockstep => "lockstep",
             },
+            preset: s.preset.name(),
             slug: s.slug,
             game: s.game,
             per_method: s.interactions_per_method,

@@ -9,7 +9,7 @@ use serde::Deserialize;
 use super::AppState;
 use super::admin::require_admin;
 use super::error::{ApiError, ApiJson};
-use crate::agents::Method;
+use crate::agents::{Method, Preset};
 use crate::db::{participant, study};
 use crate::study::Game;
 
@@ -29,6 +29,8 @@ pub struct NewStudyRequest {
     pub consent_text: Option<String>,
     /// Where finished participants go; the completion code is appended.
     pub completion_url: Option<String>,
+    /// The robots' hyper-parameters: `paper` (default) or `fast`.
+    pub preset: Option<String>,
 }
 
 /// `POST /api/admin/studies`: creates a study and starts its two robots (a blocks study's are
@@ -69,6 +71,13 @@ pub async fn create_study(
     {
         return bad("completion_url must start with http:// or https://".into());
     }
+    let preset = match req.preset.as_deref() {
+        None => Preset::Paper,
+        Some(name) => match Preset::parse(name) {
+            Ok(p) => p,
+            Err(m) => return bad(m),
+        },
+    };
     let consent = req
         .consent_text
         .as_deref()
@@ -80,6 +89,7 @@ pub async fn create_study(
         practice_interactions: practice,
         consent_text: consent,
         completion_url: req.completion_url.as_deref(),
+        preset,
     };
     if !study::insert_if_absent(&state.flow.pool, &new, crate::db::now_ms()).await? {
         return Err(ApiError::Conflict(format!(

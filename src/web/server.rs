@@ -12,7 +12,7 @@ use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
 use super::{AppState, app};
-use crate::agents::{AgentConfig, Method};
+use crate::agents::{AgentConfig, Method, Preset};
 use crate::db::{self, DataDir, interaction, study};
 use crate::participation::{FlowConfig, Participation, StudyAgents};
 use crate::study::Game;
@@ -45,8 +45,13 @@ pub struct ServerOptions {
     pub seed: u64,
     /// How often the learners save a checkpoint while learning.
     pub save_every: Duration,
-    /// Hyper-parameters of new agents.
+    /// The hyper-parameters each study's preset is applied to: [`AgentConfig::new`], but for
+    /// tests with small networks.
     pub agent_config: AgentConfig,
+    /// The preset of the built-in studies: given to them when they are created, and checked
+    /// against what they were created with on a later start (`None`: whatever they have; new
+    /// ones get `paper`).
+    pub preset: Option<Preset>,
     /// The admin token, if given (`RILI_ADMIN_TOKEN`); else stored in or generated into the
     /// data directory.
     pub admin_token: Option<String>,
@@ -93,9 +98,26 @@ pub async fn open(opts: &ServerOptions) -> anyhow::Result<sqlx::SqlitePool> {
             practice_interactions: opts.practice_interactions,
             consent_text: DEFAULT_CONSENT,
             completion_url: None,
+            preset: opts.preset.unwrap_or(Preset::Paper),
         };
         if study::insert_if_absent(&pool, &new, db::now_ms()).await? {
-            tracing::info!("created the {slug} study ({n} interactions per method)");
+            tracing::info!(
+                "created the {slug} study ({n} interactions per method, preset {})",
+                new.preset
+            );
+        } else if let Some(wanted) = opts.preset {
+            let s = study::by_slug(&pool, slug)
+                .await?
+                .context("a study that exists")?;
+            if s.preset != wanted {
+                pool.close().await;
+                anyhow::bail!(
+                    "--preset {wanted}: the {slug} study of {} was created with the {} preset, \
+                     which its robots keep (leave --preset out, or use a new --data-dir)",
+                    opts.data_dir.display(),
+                    s.preset
+                );
+            }
         }
     }
     Ok(pool)
@@ -131,7 +153,7 @@ pub async fn start_learner(
         seed: opts.seed.wrapping_add(s.id as u64),
         history,
         save_every: opts.save_every,
-        config: opts.agent_config.clone(),
+        config: s.preset.apply(opts.agent_config.clone()),
         lockstep: opts.learning == LearningMode::Lockstep,
     }))
 }

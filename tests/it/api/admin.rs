@@ -311,11 +311,11 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_participant() {
     let dir = tempfile::tempdir().unwrap();
-    let app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
+    let mut app = TestApp::spawn_on(options(dir.path().to_path_buf())).await;
     let token = app.new_admin_token();
     let t = Some(token.as_str());
     let good = json!({"slug": "tag-pilot", "game": "tag", "interactions_per_method": 6, "practice_interactions": 0,
-                      "completion_url": "https://example.org/done?cc="});
+                      "completion_url": "https://example.org/done?cc=", "preset": "fast"});
     let (s, _) = app.post("/api/admin/studies", None, good.clone()).await;
     assert_eq!(s, 401);
     for (bad, says) in [
@@ -335,15 +335,35 @@ async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_partici
             json!({"slug": "x", "game": "tag", "interactions_per_method": 6, "completion_url": "ftp://x"}),
             "completion_url",
         ),
+        (
+            json!({"slug": "x", "game": "tag", "interactions_per_method": 6, "preset": "turbo"}),
+            "preset must be paper or fast, not \"turbo\"",
+        ),
     ] {
         let (s, v) = app.post("/api/admin/studies", t, bad).await;
         assert_eq!(s, 422, "{v}");
         assert!(v["error"].as_str().unwrap().contains(says), "{v}");
     }
+    assert_eq!(
+        app.count("select count(*) from study").await,
+        2,
+        "nothing stored from a refused study"
+    );
     let (s, v) = app.post("/api/admin/studies", t, good.clone()).await;
-    assert_eq!(s, 201, "{v}");
+    assert_eq!((s, &v["preset"]), (201, &json!("fast")), "{v}");
     let (s, _) = app.post("/api/admin/studies", t, good).await;
     assert_eq!(s, 409, "the slug is taken");
+    let (_, list) = app.get("/api/admin/studies", t).await;
+    let presets: Vec<(&str, &str)> = list
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (s["slug"].as_str().unwrap(), s["preset"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        presets,
+        [("tag", "paper"), ("blocks", "paper"), ("tag-pilot", "fast")]
+    );
 
     // People play the new study against its own robots, and finish at the completion URL.
     let (p, _) = app.enter("tag-pilot", json!({})).await;
@@ -402,6 +422,23 @@ async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_partici
         "the excluded participant is left out of the pairs: {paired}"
     );
     assert_eq!(app.count("select count(*) from interaction where study_id = (select id from study where slug = 'tag-pilot')").await, 12, "and kept in the data");
+
+    // The new study's robots learned with `fast` over the server's base (its small networks).
+    app.stop().await;
+    for m in ["rili", "lili"] {
+        let ckpt = dir.path().join(format!("agents/tag-pilot-{m}.ckpt"));
+        let config = rili::agents::Agent::read_header(&ckpt).unwrap().config;
+        let base = options(dir.path().to_path_buf()).agent_config;
+        let fast = rili::agents::Preset::Fast
+            .apply(base)
+            .with_seed(config.seed);
+        assert_eq!(config, fast, "{m}");
+        let paper = dir.path().join(format!("agents/tag-{m}.ckpt"));
+        if paper.exists() {
+            let config = rili::agents::Agent::read_header(&paper).unwrap().config;
+            assert!(!config.auto_alpha, "the built-in study keeps the paper's");
+        }
+    }
 }
 
 /// The body of the answer to `req`.

@@ -40,6 +40,7 @@ pub fn options(data_dir: PathBuf) -> ServerOptions {
             .with_rep_hidden(16)
             .with_batch_windows(8)
             .with_learn_after(2),
+        preset: None,
         admin_token: None,
         learning: Default::default(),
     }

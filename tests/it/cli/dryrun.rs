@@ -11,12 +11,13 @@ fn json(path: &std::path::Path) -> serde_json::Value {
 #[test]
 fn a_tiny_dry_run_of_each_study_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
-    for (game, extra, figures) in [
-        ("tag", vec![], ["tag-times-caught", "tag-distance"]),
+    for (game, extra, figures, preset) in [
+        ("tag", vec![], ["tag-times-caught", "tag-distance"], "paper"),
         (
             "blocks",
-            vec!["--pretrain-interactions", "60"],
+            vec!["--pretrain-interactions", "60", "--preset", "fast"],
             ["blocks-matching", "blocks-frequency"],
+            "fast",
         ),
     ] {
         let out = dir.path().join(game);
@@ -46,6 +47,13 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
             .map(|r| (&r[0], &r[1]))
         {
             assert_eq!(status["behind"], 0, "lockstep keeps the schedule: {status}");
+        }
+        // The study and its robots carry the preset the dry run was given.
+        let study = json(&out.join("study.json"));
+        assert_eq!(study["study"]["preset"], preset, "{study}");
+        for m in ["rili", "lili"] {
+            let config = &study["robots"][m]["config"];
+            assert_eq!(config["auto_alpha"], preset == "fast", "{m}: {config}");
         }
         let analysis = json(&out.join("analysis.json"));
         assert_eq!(analysis["completed_pairs"], 2, "{analysis}");

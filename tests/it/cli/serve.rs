@@ -112,13 +112,16 @@ fn serve_prints_its_urls_and_a_new_admin_token_once() {
 fn pretrain_saves_both_robots_with_every_scheduled_update() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().to_str().unwrap();
-    // 60 interactions: 10 updates for each stored beyond the 50th, spec-size networks.
+    // 60 interactions: 10 updates for each stored beyond the 50th, spec-size networks, the
+    // fast preset's hyper-parameters.
     let run = rili(&[
         "pretrain",
         "--data-dir",
         data,
         "--pretrain-interactions",
         "60",
+        "--preset",
+        "fast",
     ]);
     let (out, err) = (
         String::from_utf8_lossy(&run.stdout),
@@ -141,7 +144,20 @@ fn pretrain_saves_both_robots_with_every_scheduled_update() {
             .unwrap_or_else(|| panic!("no line for {m} in {out:?}"));
         assert!(line.contains("60 interactions, 100 updates"), "{line}");
         assert!(line.ends_with(" min"), "{line}");
-        assert!(dir.path().join(format!("agents/blocks-{m}.ckpt")).exists());
+        let header =
+            rili::agents::Agent::read_header(&dir.path().join(format!("agents/blocks-{m}.ckpt")))
+                .unwrap();
+        let fast = rili::agents::Preset::Fast.config();
+        assert_eq!(header.config, fast.with_seed(header.config.seed), "{m}");
+    }
+    // The studies keep the preset they were made with: another is refused, naming both.
+    for cmd in [&["serve", "--addr", "127.0.0.1:0"][..], &["pretrain"]] {
+        let err = rili_err(&[cmd, &["--data-dir", data, "--preset", "paper"]].concat());
+        assert!(
+            err.contains("--preset paper: the tag study")
+                && err.contains("was created with the fast preset"),
+            "{cmd:?}: {err}"
+        );
     }
     // Pretraining again would throw the trained robots away: refused, naming the file.
     let err = rili_err(&[

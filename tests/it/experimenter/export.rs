@@ -46,7 +46,23 @@ pub fn csv_and_json_lines_parse_back_with_the_same_columns(s: &Studies) {
     for study in ["tag", "blocks"] {
         let (csv_dir, json_dir) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
         let stdout = export(s, study, "csv", csv_dir.path(), true);
-        assert_eq!(stdout.lines().count(), 4, "{stdout}");
+        assert_eq!(stdout.lines().count(), 5, "{stdout}");
+        // study.json: the study's row, its preset among it, and each robot's checkpoint header.
+        let record: Value = serde_json::from_str(
+            &std::fs::read_to_string(csv_dir.path().join("study.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            (&record["study"]["slug"], &record["study"]["preset"]),
+            (&Value::from(study), &Value::from("paper"))
+        );
+        for m in ["rili", "lili"] {
+            let robot = &record["robots"][m];
+            assert!(
+                robot.is_null() || (robot["method"] == m && robot["config"].is_object()),
+                "{m}: {robot}"
+            );
+        }
         export(s, study, "json", json_dir.path(), true);
         for name in FILES {
             let csv = Csv::read(&csv_dir.path().join(format!("{name}.csv")));
