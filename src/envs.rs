@@ -23,6 +23,40 @@ macro_rules! serde_state {
     };
 }
 
+/// Implements [`Environment::spec`], [`Environment::state`] and [`Environment::timestep`] for
+/// an environment with its spec in the field `spec` and its [`Ego`] at the field path given.
+macro_rules! ego_env {
+    ($($ego:ident).+) => {
+        fn spec(&self) -> &EnvSpec {
+            &self.spec
+        }
+
+        fn state(&self) -> &[f32] {
+            &self.$($ego).+.state
+        }
+
+        fn timestep(&self) -> usize {
+            self.$($ego).+.t
+        }
+    };
+}
+
+/// Implements the [`Environment`] methods that the games on the unit circle share, for an
+/// environment with its spec in `spec` and its [`circle::Chase`] in `chase`.
+macro_rules! chase_env {
+    () => {
+        ego_env!(chase.ego);
+
+        fn step(&mut self, action: &[f32]) -> Step {
+            self.chase.step(action)
+        }
+
+        fn oracle(&self) -> Vec<f32> {
+            self.chase.oracle()
+        }
+    };
+}
+
 pub mod blocks;
 pub mod circle;
 pub mod circle_n;
@@ -321,6 +355,24 @@ pub(crate) mod testing {
             total += env.step(action).reward;
         }
         total
+    }
+
+    /// No switches and no random resets: the partner follows its rule alone.
+    pub fn steady() -> EnvConfig {
+        EnvConfig {
+            p_switch: 0.0,
+            p_reset: 0.0,
+            ..EnvConfig::default()
+        }
+    }
+
+    /// The tolerance of the environments' tests.
+    pub const EPS: f32 = 1e-5;
+
+    /// True when two angles are the same point of the circle, to [`EPS`] radians.
+    pub fn same_angle(a: f32, b: f32) -> bool {
+        let pi = std::f32::consts::PI;
+        (circle::wrap(a - b + pi) - pi).abs() < EPS
     }
 
     /// Plays the given actions (one per step) and returns the total reward.

@@ -227,10 +227,7 @@ impl Blocks {
 
 impl Environment for Blocks {
     serde_state!();
-
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
+    ego_env!(ego);
 
     fn reset(&mut self, rng: &mut SeededRng) {
         self.current = rng.random_range(0..self.partners.len());
@@ -240,14 +237,6 @@ impl Environment for Blocks {
             *position = partner.position_of(self.human_block);
         }
         self.ego.go_home();
-    }
-
-    fn state(&self) -> &[f32] {
-        &self.ego.state
-    }
-
-    fn timestep(&self) -> usize {
-        self.ego.t
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
@@ -287,7 +276,7 @@ impl Environment for Blocks {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng};
+    use crate::envs::testing::{play_constant, rng, steady};
 
     /// Constant actions whose ten steps from (0.5, 0) end on block k.
     const TO_BLOCK: [[f32; 2]; N_BLOCKS] = [
@@ -299,14 +288,7 @@ mod tests {
     ];
 
     fn env_with(partners: Vec<BlockPartner>, human_block: usize) -> (Blocks, SeededRng) {
-        let mut env = Blocks::with_partners(
-            EnvConfig {
-                p_switch: 0.0,
-                p_reset: 0.0,
-                ..EnvConfig::default()
-            },
-            partners,
-        );
+        let mut env = Blocks::with_partners(steady(), partners);
         let mut r = rng(3);
         env.reset(&mut r);
         env.current = 0;

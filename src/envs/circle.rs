@@ -81,15 +81,59 @@ impl CircleDynamics {
     }
 }
 
+/// What the games on the unit circle share: the ego moving from [`HOME`] and the partner hiding
+/// at an angle θ on the circle, each step scored by the ego's distance to it.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Chase {
+    /// The run's configuration.
+    pub config: EnvConfig,
+    /// The ego.
+    pub ego: Ego,
+    /// The partner's hiding angle, in `[0, 2π)`.
+    pub theta: f32,
+}
+
+impl Chase {
+    /// The ego at home, the partner at angle 0.
+    pub fn new(config: EnvConfig) -> Self {
+        Self {
+            config,
+            ego: Ego::new(&HOME, ACTION_BOUND),
+            theta: 0.0,
+        }
+    }
+
+    /// The start of a run: the partner at a uniformly drawn angle, the ego at home.
+    pub fn restart(&mut self, rng: &mut SeededRng) {
+        self.theta = rng.random_range(0.0..TAU);
+        self.ego.go_home();
+    }
+
+    /// One clipped step, scored by the distance to the partner.
+    pub fn step(&mut self, action: &[f32]) -> Step {
+        let (theta, scale) = (self.theta, self.config.reward_scale);
+        self.ego.step(action, |s, _| reward(s, theta, scale))
+    }
+
+    /// The ego's distance to the partner at the end of an interaction (which it checks is over).
+    pub fn final_distance(&self) -> f32 {
+        self.ego.assert_finished();
+        distance(&self.ego.state, &point(self.theta))
+    }
+
+    /// The Oracle's view of the partner: its point on the circle.
+    pub fn oracle(&self) -> Vec<f32> {
+        point(self.theta).to_vec()
+    }
+}
+
 /// The Circle environment.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Circle {
     #[serde(skip)]
     spec: EnvSpec,
-    config: EnvConfig,
-    ego: Ego,
-    /// The partner's hiding angle, in `[0, 2π)`.
-    pub theta: f32,
+    /// The ego and where the partner hides.
+    pub chase: Chase,
     /// The partner's current dynamics.
     pub dynamics: CircleDynamics,
     /// Set by [`Circle::with_dynamics`]: the dynamics for the whole run.
@@ -114,9 +158,7 @@ impl Circle {
     pub fn new(config: EnvConfig) -> Self {
         Self {
             spec: circle_spec("circle"),
-            config,
-            ego: Ego::new(&HOME, ACTION_BOUND),
-            theta: 0.0,
+            chase: Chase::new(config),
             dynamics: CircleDynamics::One,
             fixed: None,
         }
@@ -134,69 +176,42 @@ impl Circle {
 
 impl Environment for Circle {
     serde_state!();
-
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
+    chase_env!();
 
     fn reset(&mut self, rng: &mut SeededRng) {
         self.dynamics = match self.fixed {
             Some(d) => d,
             None => CircleDynamics::random(rng),
         };
-        self.theta = rng.random_range(0.0..TAU);
-        self.ego.go_home();
-    }
-
-    fn state(&self) -> &[f32] {
-        &self.ego.state
-    }
-
-    fn timestep(&self) -> usize {
-        self.ego.t
-    }
-
-    fn step(&mut self, action: &[f32]) -> Step {
-        let (theta, scale) = (self.theta, self.config.reward_scale);
-        self.ego.step(action, |s, _| reward(s, theta, scale))
+        self.chase.restart(rng);
     }
 
     fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
-        self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),
-            measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
+            measures: vec![self.chase.final_distance() as f64],
         };
-        if chance(rng, self.config.p_switch) && self.fixed.is_none() {
+        let c = &mut self.chase;
+        if chance(rng, c.config.p_switch) && self.fixed.is_none() {
             self.dynamics = CircleDynamics::random(rng);
         }
-        if chance(rng, self.config.p_reset) {
-            self.theta = rng.random_range(0.0..TAU);
+        if chance(rng, c.config.p_reset) {
+            c.theta = rng.random_range(0.0..TAU);
         }
-        self.theta = self.dynamics.next_theta(self.theta, &self.ego.state);
-        self.ego.go_home();
+        c.theta = self.dynamics.next_theta(c.theta, &c.ego.state);
+        c.ego.go_home();
         outcome
     }
 
     fn partner(&self) -> u64 {
         self.dynamics.id()
     }
-
-    fn oracle(&self) -> Vec<f32> {
-        point(self.theta).to_vec()
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng};
-
-    const EPS: f32 = 1e-5;
-
-    fn close(a: f32, b: f32) -> bool {
-        (wrap(a - b + PI) - PI).abs() < EPS
-    }
+    use crate::envs::testing::{EPS, play_constant, rng, same_angle, steady};
 
     /// An ego that ends outside the circle: ten steps of (0.2, 0.2) from (0, 0.5) end at (2, 2.5).
     const OUT: [f32; 2] = [0.2, 0.2];
@@ -204,18 +219,14 @@ mod tests {
     const IN: [f32; 2] = [0.0, 0.0];
 
     fn after_one_interaction(dynamics: CircleDynamics, action: [f32; 2]) -> (f32, f32) {
-        let mut env = Circle::new(EnvConfig {
-            p_switch: 0.0,
-            p_reset: 0.0,
-            ..EnvConfig::default()
-        });
+        let mut env = Circle::new(steady());
         let mut r = rng(3);
         env.reset(&mut r);
         env.dynamics = dynamics;
-        env.theta = 1.0;
+        env.chase.theta = 1.0;
         play_constant(&mut env, &action);
         env.end_interaction(&mut r);
-        (1.0, env.theta)
+        (1.0, env.chase.theta)
     }
 
     #[test]
@@ -240,32 +251,32 @@ mod tests {
     #[test]
     fn dynamics_one_moves_counter_clockwise_when_the_ego_ends_outside() {
         let (before, after) = after_one_interaction(CircleDynamics::One, OUT);
-        assert!(close(after, before + PI / 10.0), "{after}");
+        assert!(same_angle(after, before + PI / 10.0), "{after}");
     }
 
     #[test]
     fn dynamics_one_moves_clockwise_when_the_ego_ends_inside() {
         let (before, after) = after_one_interaction(CircleDynamics::One, IN);
-        assert!(close(after, before - PI / 10.0), "{after}");
+        assert!(same_angle(after, before - PI / 10.0), "{after}");
     }
 
     #[test]
     fn dynamics_two_moves_clockwise_by_an_eighth_when_the_ego_ends_outside() {
         let (before, after) = after_one_interaction(CircleDynamics::Two, OUT);
-        assert!(close(after, before - PI / 8.0), "{after}");
+        assert!(same_angle(after, before - PI / 8.0), "{after}");
     }
 
     #[test]
     fn dynamics_two_stays_when_the_ego_ends_inside() {
         let (before, after) = after_one_interaction(CircleDynamics::Two, IN);
-        assert!(close(after, before), "{after}");
+        assert!(same_angle(after, before), "{after}");
     }
 
     #[test]
     fn dynamics_three_moves_a_quarter_turn_whatever_the_ego_does() {
         for action in [OUT, IN] {
             let (before, after) = after_one_interaction(CircleDynamics::Three, action);
-            assert!(close(after, before + PI / 4.0), "{after}");
+            assert!(same_angle(after, before + PI / 4.0), "{after}");
         }
     }
 
@@ -273,7 +284,7 @@ mod tests {
     fn dynamics_four_moves_back_a_half_turn_whatever_the_ego_does() {
         for action in [OUT, IN] {
             let (before, after) = after_one_interaction(CircleDynamics::Four, action);
-            assert!(close(after, before - PI / 2.0), "{after}");
+            assert!(same_angle(after, before - PI / 2.0), "{after}");
         }
     }
 
@@ -289,7 +300,7 @@ mod tests {
         // distance after step k is 0.5 − 0.05·k and the total is −100·Σ(0.5 − 0.05k) = −225.
         let mut env = Circle::new(EnvConfig::default());
         env.reset(&mut rng(1));
-        env.theta = PI / 2.0;
+        env.chase.theta = PI / 2.0;
         let total = play_constant(&mut env, &[0.0, 0.05]);
         assert!((total + 225.0).abs() < 1e-3, "{total}");
     }
@@ -320,7 +331,7 @@ mod tests {
     fn the_oracle_sees_the_hiding_place() {
         let mut env = Circle::new(EnvConfig::default());
         env.reset(&mut rng(1));
-        env.theta = PI;
+        env.chase.theta = PI;
         let o = env.oracle();
         assert!((o[0] + 1.0).abs() < EPS && o[1].abs() < EPS);
     }

@@ -1,12 +1,12 @@
 //! Circle-N: Circle geometry with a continuous distribution of partners, each a fixed step.
 
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::PI;
 
 use crate::rng::SeededRng;
 use rand::Rng;
 
-use super::circle::{self, ACTION_BOUND, HOME, circle_spec, point, wrap};
-use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
+use super::circle::{Chase, circle_spec, wrap};
+use super::{EnvConfig, EnvSpec, Environment, Outcome, Step, chance};
 
 /// A new partner's fixed step, drawn uniformly in `[-π, π]`.
 pub fn random_step(rng: &mut SeededRng) -> f32 {
@@ -40,10 +40,8 @@ pub enum Partners {
 pub struct CircleN {
     #[serde(skip)]
     spec: EnvSpec,
-    config: EnvConfig,
-    ego: Ego,
-    /// The partner's hiding angle, in `[0, 2π)`.
-    pub theta: f32,
+    /// The ego and where the partner hides.
+    pub chase: Chase,
     /// The current partner's fixed step: θ += step after every interaction.
     pub step: f32,
     /// How many partners have arrived since [`Environment::reset`] (0 for the first one); the
@@ -65,9 +63,7 @@ impl CircleN {
     pub fn new(config: EnvConfig) -> Self {
         Self {
             spec: circle_spec("circle-n"),
-            config,
-            ego: Ego::new(&HOME, ACTION_BOUND),
-            theta: 0.0,
+            chase: Chase::new(config),
             step: 0.0,
             partner_id: 0,
             partners: Partners::New,
@@ -88,10 +84,7 @@ impl CircleN {
 
 impl Environment for CircleN {
     serde_state!();
-
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
+    chase_env!();
 
     fn reset(&mut self, rng: &mut SeededRng) {
         self.step = match &self.partners {
@@ -105,41 +98,26 @@ impl Environment for CircleN {
         self.met = vec![self.step];
         self.partner_id = 0;
         self.played = 0;
-        self.theta = rng.random_range(0.0..TAU);
-        self.ego.go_home();
-    }
-
-    fn state(&self) -> &[f32] {
-        &self.ego.state
-    }
-
-    fn timestep(&self) -> usize {
-        self.ego.t
-    }
-
-    fn step(&mut self, action: &[f32]) -> Step {
-        let (theta, scale) = (self.theta, self.config.reward_scale);
-        self.ego
-            .step(action, |s, _| circle::reward(s, theta, scale))
+        self.chase.restart(rng);
     }
 
     fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
-        self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),
-            measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
+            measures: vec![self.chase.final_distance() as f64],
         };
+        let p_switch = self.chase.config.p_switch;
         self.played += 1;
         match &self.partners {
             Partners::New => {
-                if chance(rng, self.config.p_switch) {
+                if chance(rng, p_switch) {
                     self.step = random_step(rng);
                     self.partner_id += 1;
                     self.met.push(self.step);
                 }
             }
             Partners::Pool(n) => {
-                if chance(rng, self.config.p_switch) {
+                if chance(rng, p_switch) {
                     let k = rng.random_range(0..*n);
                     self.step = self.pool[k];
                     self.partner_id = k as u64;
@@ -160,31 +138,23 @@ impl Environment for CircleN {
             }
         }
         // No random θ reset in Circle-N: the step alone moves the partner.
-        self.theta = wrap(self.theta + self.step);
-        self.ego.go_home();
+        self.chase.theta = wrap(self.chase.theta + self.step);
+        self.chase.ego.go_home();
         outcome
     }
 
     fn partner(&self) -> u64 {
         self.partner_id
     }
-
-    fn oracle(&self) -> Vec<f32> {
-        point(self.theta).to_vec()
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng};
+    use crate::envs::testing::{play_constant, rng, steady};
 
     fn no_switch() -> EnvConfig {
-        EnvConfig {
-            p_switch: 0.0,
-            p_reset: 0.0,
-            ..EnvConfig::default()
-        }
+        steady()
     }
 
     #[test]
@@ -193,11 +163,11 @@ mod tests {
             let mut env = CircleN::new(no_switch());
             let mut r = rng(3);
             env.reset(&mut r);
-            env.theta = 1.0;
+            env.chase.theta = 1.0;
             env.step = -0.7;
             play_constant(&mut env, &action);
             env.end_interaction(&mut r);
-            assert!((env.theta - 0.3).abs() < 1e-5, "{}", env.theta);
+            assert!((env.chase.theta - 0.3).abs() < 1e-5, "{}", env.chase.theta);
         }
     }
 
@@ -311,7 +281,7 @@ mod tests {
         // distance after step k is 0.5 − 0.05·k and the total is −100·Σ(0.5 − 0.05k) = −225.
         let mut env = CircleN::new(EnvConfig::default());
         env.reset(&mut rng(1));
-        env.theta = PI / 2.0;
+        env.chase.theta = PI / 2.0;
         let total = play_constant(&mut env, &[0.0, 0.05]);
         assert!((total + 225.0).abs() < 1e-3, "{total}");
     }
@@ -322,7 +292,7 @@ mod tests {
         let mut env = CircleN::new(no_switch());
         let mut r = rng(1);
         env.reset(&mut r);
-        env.theta = 0.0;
+        env.chase.theta = 0.0;
         play_constant(&mut env, &[0.0, 0.0]);
         let outcome = env.end_interaction(&mut r);
         assert_eq!(env.spec().measures, ["distance"]);
@@ -333,7 +303,7 @@ mod tests {
     fn the_oracle_sees_the_hiding_place() {
         let mut env = CircleN::new(EnvConfig::default());
         env.reset(&mut rng(1));
-        env.theta = PI / 2.0;
+        env.chase.theta = PI / 2.0;
         let o = env.oracle();
         assert!(o[0].abs() < 1e-5 && (o[1] - 1.0).abs() < 1e-5);
     }

@@ -1,12 +1,12 @@
 //! Circle with the four crowd-sourced out-of-distribution partners (paper, "New Dynamics").
 
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::PI;
 
 use crate::rng::SeededRng;
 use rand::Rng;
 
-use super::circle::{self, ACTION_BOUND, HOME, angle_of, circle_spec, point, wrap};
-use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
+use super::circle::{Chase, HOME, angle_of, circle_spec, point, wrap};
+use super::{EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
 /// The four out-of-distribution rules; φ is the angle of the ego's final position.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -62,12 +62,10 @@ impl OodRule {
 pub struct CircleOod {
     #[serde(skip)]
     spec: EnvSpec,
-    config: EnvConfig,
-    ego: Ego,
+    /// The ego and where the partner hides.
+    pub chase: Chase,
     /// False for [`CircleOod::with_rule`]: the rule never changes.
     switching: bool,
-    /// The partner's hiding angle, in `[0, 2π)`.
-    pub theta: f32,
     /// The partner's current rule.
     pub rule: OodRule,
 }
@@ -77,10 +75,8 @@ impl CircleOod {
     pub fn new(config: EnvConfig) -> Self {
         Self {
             spec: circle_spec("circle-ood"),
-            config,
-            ego: Ego::new(&HOME, ACTION_BOUND),
+            chase: Chase::new(config),
             switching: true,
-            theta: 0.0,
             rule: OodRule::New1,
         }
     }
@@ -97,10 +93,7 @@ impl CircleOod {
 
 impl Environment for CircleOod {
     serde_state!();
-
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
+    chase_env!();
 
     fn reset(&mut self, rng: &mut SeededRng) {
         // Draw even for a fixed rule so that both kinds of run consume the RNG alike.
@@ -108,32 +101,17 @@ impl Environment for CircleOod {
         if self.switching {
             self.rule = rule;
         }
-        self.theta = rng.random_range(0.0..TAU);
-        self.ego.go_home();
-    }
-
-    fn state(&self) -> &[f32] {
-        &self.ego.state
-    }
-
-    fn timestep(&self) -> usize {
-        self.ego.t
-    }
-
-    fn step(&mut self, action: &[f32]) -> Step {
-        let (theta, scale) = (self.theta, self.config.reward_scale);
-        self.ego
-            .step(action, |s, _| circle::reward(s, theta, scale))
+        self.chase.restart(rng);
     }
 
     fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
-        self.ego.assert_finished();
         let outcome = Outcome {
             partner: self.partner(),
-            measures: vec![distance(&self.ego.state, &point(self.theta)) as f64],
+            measures: vec![self.chase.final_distance() as f64],
         };
+        let c = &mut self.chase;
         let p_switch = if self.switching {
-            self.config.p_switch
+            c.config.p_switch
         } else {
             0.0
         };
@@ -141,37 +119,23 @@ impl Environment for CircleOod {
             self.rule = OodRule::random(rng);
         }
         // No random θ reset for these partners.
-        self.theta = self.rule.next_theta(self.theta, &self.ego.state, rng);
-        self.ego.go_home();
+        c.theta = self.rule.next_theta(c.theta, &c.ego.state, rng);
+        c.ego.go_home();
         outcome
     }
 
     fn partner(&self) -> u64 {
         self.rule.id()
     }
-
-    fn oracle(&self) -> Vec<f32> {
-        point(self.theta).to_vec()
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng};
-
-    const EPS: f32 = 1e-5;
-
-    fn close(a: f32, b: f32) -> bool {
-        (wrap(a - b + PI) - PI).abs() < EPS
-    }
+    use crate::envs::testing::{EPS, play_constant, rng, same_angle, steady};
 
     fn config() -> EnvConfig {
-        EnvConfig {
-            p_switch: 0.0,
-            p_reset: 0.0,
-            ..EnvConfig::default()
-        }
+        steady()
     }
 
     /// Plays one interaction from θ = `theta` with a constant action; returns the new θ.
@@ -179,24 +143,24 @@ mod tests {
         let mut env = CircleOod::with_rule(config(), rule);
         let mut r = rng(seed);
         env.reset(&mut r);
-        env.theta = theta;
+        env.chase.theta = theta;
         play_constant(&mut env, &action);
         env.end_interaction(&mut r);
-        env.theta
+        env.chase.theta
     }
 
     #[test]
     fn new_one_moves_a_sixth_turn_when_the_ego_ended_closer() {
         // Partner at (0, 1); the ego climbs from (0, 0.5) to (0, 1).
         let after = after_one_interaction(OodRule::New1, PI / 2.0, [0.0, 0.05], 1);
-        assert!(close(after, PI / 2.0 + PI / 3.0), "{after}");
+        assert!(same_angle(after, PI / 2.0 + PI / 3.0), "{after}");
     }
 
     #[test]
     fn new_one_stays_when_the_ego_did_not_end_closer() {
         for action in [[0.0, -0.05], [0.0, 0.0]] {
             let after = after_one_interaction(OodRule::New1, PI / 2.0, action, 1);
-            assert!(close(after, PI / 2.0), "{after}");
+            assert!(same_angle(after, PI / 2.0), "{after}");
         }
     }
 
@@ -218,20 +182,20 @@ mod tests {
     fn new_three_hides_opposite_the_ego() {
         // The ego ends at (−1, 0.5): the opposite point is at angle atan2(−0.5, 1).
         let after = after_one_interaction(OodRule::New3, 1.0, [-0.1, 0.0], 1);
-        assert!(close(after, (-0.5f32).atan2(1.0)), "{after}");
+        assert!(same_angle(after, (-0.5f32).atan2(1.0)), "{after}");
     }
 
     #[test]
     fn new_four_hides_at_pi_when_the_ego_ends_right_of_the_centre() {
         let after = after_one_interaction(OodRule::New4, 1.0, [0.05, 0.0], 1);
-        assert!(close(after, PI), "{after}");
+        assert!(same_angle(after, PI), "{after}");
     }
 
     #[test]
     fn new_four_hides_at_zero_when_the_ego_does_not_end_right_of_the_centre() {
         for action in [[-0.05, 0.0], [0.0, 0.0]] {
             let after = after_one_interaction(OodRule::New4, 1.0, action, 1);
-            assert!(close(after, 0.0), "{after}");
+            assert!(same_angle(after, 0.0), "{after}");
         }
     }
 
@@ -275,7 +239,7 @@ mod tests {
         // Partner at (0, 1); the ego climbs 0.05 per step from (0, 0.5): −100·Σ(0.5 − 0.05k) = −225.
         let mut env = CircleOod::new(EnvConfig::default());
         env.reset(&mut rng(1));
-        env.theta = PI / 2.0;
+        env.chase.theta = PI / 2.0;
         let total = play_constant(&mut env, &[0.0, 0.05]);
         assert!((total + 225.0).abs() < 1e-3, "{total}");
     }
@@ -286,7 +250,7 @@ mod tests {
         let mut env = CircleOod::with_rule(config(), OodRule::New3);
         let mut r = rng(1);
         env.reset(&mut r);
-        env.theta = 1.5 * PI;
+        env.chase.theta = 1.5 * PI;
         play_constant(&mut env, &[0.0, 0.05]);
         let outcome = env.end_interaction(&mut r);
         assert_eq!(outcome.partner, OodRule::New3.id());
@@ -297,7 +261,7 @@ mod tests {
     fn the_oracle_sees_the_hiding_place() {
         let mut env = CircleOod::new(EnvConfig::default());
         env.reset(&mut rng(1));
-        env.theta = PI;
+        env.chase.theta = PI;
         let o = env.oracle();
         assert!((o[0] + 1.0).abs() < EPS && o[1].abs() < EPS);
     }

@@ -217,17 +217,13 @@ impl Environment for Driving {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play, play_constant, rng};
+    use crate::envs::testing::{play, play_constant, rng, steady};
 
     const EPS: f32 = 1e-5;
 
     /// An environment with the given dynamics and the other car at `other_x`, no switching.
     fn env_with(dynamics: DrivingDynamics, other_x: f32) -> (Driving, SeededRng) {
-        let mut env = Driving::new(EnvConfig {
-            p_switch: 0.0,
-            p_reset: 0.0,
-            ..EnvConfig::default()
-        });
+        let mut env = Driving::new(steady());
         let mut r = rng(3);
         env.reset(&mut r);
         env.dynamics = dynamics;

@@ -101,23 +101,12 @@ impl Robot {
 
 impl Environment for Robot {
     serde_state!();
-
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
+    ego_env!(ego);
 
     fn reset(&mut self, rng: &mut SeededRng) {
         self.dynamics = RobotDynamics::random(rng);
         self.goal = rng.random_range(0..GOALS.len());
         self.ego.go_home();
-    }
-
-    fn state(&self) -> &[f32] {
-        &self.ego.state
-    }
-
-    fn timestep(&self) -> usize {
-        self.ego.t
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
@@ -162,7 +151,7 @@ impl Environment for Robot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng};
+    use crate::envs::testing::{play_constant, rng, steady};
 
     /// Ends at y = 0, below g0 (y 0.3) and above g2 (y −0.3).
     const STAY: [f32; 3] = [0.0, 0.0, 0.0];
@@ -172,11 +161,7 @@ mod tests {
     const RIGHT: [f32; 3] = [0.0, -0.1, 0.0];
 
     fn after_one_interaction(dynamics: RobotDynamics, goal: usize, action: [f32; 3]) -> usize {
-        let mut env = Robot::new(EnvConfig {
-            p_switch: 0.0,
-            p_reset: 0.0,
-            ..EnvConfig::default()
-        });
+        let mut env = Robot::new(steady());
         let mut r = rng(3);
         env.reset(&mut r);
         env.dynamics = dynamics;

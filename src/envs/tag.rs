@@ -5,8 +5,8 @@ use std::f32::consts::{FRAC_PI_2, PI, TAU};
 use crate::rng::SeededRng;
 use rand::Rng;
 
-use super::circle::{self, ACTION_BOUND, CircleDynamics, HOME, circle_spec, point, wrap};
-use super::{Ego, EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
+use super::circle::{Chase, CircleDynamics, circle_spec, point, wrap};
+use super::{EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
 /// The paper's limit on one move of the person along the circle: a quarter turn.
 pub const DEFAULT_MAX_STEP: f32 = FRAC_PI_2;
@@ -48,10 +48,8 @@ pub fn upper_half(theta: f32) -> bool {
 pub struct Tag {
     #[serde(skip)]
     spec: EnvSpec,
-    config: EnvConfig,
-    ego: Ego,
-    /// The person's hiding angle, in `[0, 2π)`.
-    pub theta: f32,
+    /// The robot and where the person hides.
+    pub chase: Chase,
     /// The person's current dynamics.
     pub dynamics: CircleDynamics,
     /// The largest move of the person between two interactions, in radians.
@@ -66,9 +64,7 @@ impl Tag {
                 measures: &MEASURES,
                 ..circle_spec("tag")
             },
-            config,
-            ego: Ego::new(&HOME, ACTION_BOUND),
-            theta: 0.0,
+            chase: Chase::new(config),
             dynamics: CircleDynamics::One,
             max_step: DEFAULT_MAX_STEP,
         }
@@ -77,95 +73,63 @@ impl Tag {
 
 impl Environment for Tag {
     serde_state!();
-
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
+    chase_env!();
 
     fn reset(&mut self, rng: &mut SeededRng) {
         self.dynamics = CircleDynamics::random(rng);
         // The first hiding place is free of the arc limit.
-        self.theta = rng.random_range(0.0..TAU);
-        self.ego.go_home();
-    }
-
-    fn state(&self) -> &[f32] {
-        &self.ego.state
-    }
-
-    fn timestep(&self) -> usize {
-        self.ego.t
-    }
-
-    fn step(&mut self, action: &[f32]) -> Step {
-        let (theta, scale) = (self.theta, self.config.reward_scale);
-        self.ego
-            .step(action, |s, _| circle::reward(s, theta, scale))
+        self.chase.restart(rng);
     }
 
     fn end_interaction(&mut self, rng: &mut SeededRng) -> Outcome {
-        self.ego.assert_finished();
-        let d = distance_to(&self.ego.state, self.theta);
+        let d = self.chase.final_distance();
+        let c = &mut self.chase;
         let outcome = Outcome {
-            partner: self.partner(),
+            partner: self.dynamics.id(),
             measures: vec![
                 d as f64,
                 f64::from(u8::from(caught(d))),
-                f64::from(u8::from(upper_half(self.theta))),
+                f64::from(u8::from(upper_half(c.theta))),
             ],
         };
-        if chance(rng, self.config.p_switch) {
+        if chance(rng, c.config.p_switch) {
             self.dynamics = CircleDynamics::random(rng);
         }
-        let prev = self.theta;
-        let mut wanted = self.theta;
-        if chance(rng, self.config.p_reset) {
+        let prev = c.theta;
+        let mut wanted = c.theta;
+        if chance(rng, c.config.p_reset) {
             wanted = rng.random_range(0.0..TAU);
         }
-        wanted = self.dynamics.next_theta(wanted, &self.ego.state);
+        wanted = self.dynamics.next_theta(wanted, &c.ego.state);
         // A person cannot jump: even a random reset is limited by the arc.
-        self.theta = clamp_arc(prev, wanted, self.max_step);
-        self.ego.go_home();
+        c.theta = clamp_arc(prev, wanted, self.max_step);
+        c.ego.go_home();
         outcome
     }
 
     fn partner(&self) -> u64 {
         self.dynamics.id()
     }
-
-    fn oracle(&self) -> Vec<f32> {
-        point(self.theta).to_vec()
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng};
-
-    const EPS: f32 = 1e-5;
-
-    fn close(a: f32, b: f32) -> bool {
-        (wrap(a - b + PI) - PI).abs() < EPS
-    }
+    use crate::envs::testing::{EPS, play_constant, rng, same_angle, steady};
 
     fn env_with(dynamics: CircleDynamics, theta: f32) -> (Tag, SeededRng) {
-        let mut env = Tag::new(EnvConfig {
-            p_switch: 0.0,
-            p_reset: 0.0,
-            ..EnvConfig::default()
-        });
+        let mut env = Tag::new(steady());
         let mut r = rng(3);
         env.reset(&mut r);
         env.dynamics = dynamics;
-        env.theta = theta;
+        env.chase.theta = theta;
         (env, r)
     }
 
     fn after_one_interaction(env: &mut Tag, r: &mut SeededRng, action: [f32; 2]) -> f32 {
         play_constant(env, &action);
         env.end_interaction(r);
-        env.theta
+        env.chase.theta
     }
 
     #[test]
@@ -184,7 +148,7 @@ mod tests {
         for (dynamics, action, step) in rows {
             let (mut env, mut r) = env_with(dynamics, 1.0);
             let after = after_one_interaction(&mut env, &mut r, action);
-            assert!(close(after, 1.0 + step), "{dynamics:?}: {after}");
+            assert!(same_angle(after, 1.0 + step), "{dynamics:?}: {after}");
         }
     }
 
@@ -193,7 +157,7 @@ mod tests {
         let (mut env, mut r) = env_with(CircleDynamics::Three, 1.0);
         env.max_step = PI / 8.0;
         let after = after_one_interaction(&mut env, &mut r, [0.0, 0.0]);
-        assert!(close(after, 1.0 + PI / 8.0), "{after}");
+        assert!(same_angle(after, 1.0 + PI / 8.0), "{after}");
     }
 
     #[test]
@@ -207,7 +171,7 @@ mod tests {
         env.reset(&mut r);
         env.dynamics = CircleDynamics::Two;
         for _ in 0..50 {
-            let before = env.theta;
+            let before = env.chase.theta;
             let after = after_one_interaction(&mut env, &mut r, [0.0, 0.0]);
             let moved = (wrap(after - before + PI) - PI).abs();
             assert!(moved <= DEFAULT_MAX_STEP + EPS, "{moved}");
@@ -216,10 +180,10 @@ mod tests {
 
     #[test]
     fn clamp_arc_keeps_moves_within_the_limit() {
-        assert!(close(clamp_arc(1.0, 2.0, FRAC_PI_2), 2.0));
-        assert!(close(clamp_arc(1.0, 3.0, FRAC_PI_2), 1.0 + FRAC_PI_2));
-        assert!(close(clamp_arc(3.0, 1.0, FRAC_PI_2), 3.0 - FRAC_PI_2));
-        assert!(close(
+        assert!(same_angle(clamp_arc(1.0, 2.0, FRAC_PI_2), 2.0));
+        assert!(same_angle(clamp_arc(1.0, 3.0, FRAC_PI_2), 1.0 + FRAC_PI_2));
+        assert!(same_angle(clamp_arc(3.0, 1.0, FRAC_PI_2), 3.0 - FRAC_PI_2));
+        assert!(same_angle(
             clamp_arc(1.0, 1.0 + FRAC_PI_2, FRAC_PI_2),
             1.0 + FRAC_PI_2
         ));
@@ -228,15 +192,15 @@ mod tests {
     #[test]
     fn clamp_arc_takes_the_shorter_way_across_zero() {
         // From just above 0 to just below 2π is a short clockwise move, allowed as it is.
-        assert!(close(clamp_arc(0.1, TAU - 0.1, FRAC_PI_2), TAU - 0.1));
+        assert!(same_angle(clamp_arc(0.1, TAU - 0.1, FRAC_PI_2), TAU - 0.1));
         // From 6.0 to 1.0 is 1.28 counter-clockwise through 0: allowed.
-        assert!(close(clamp_arc(6.0, 1.0, FRAC_PI_2), 1.0));
+        assert!(same_angle(clamp_arc(6.0, 1.0, FRAC_PI_2), 1.0));
         // From 0.2 to 2π − 1.5 is 1.7 clockwise through 0: stopped at 0.2 − π/2.
         let limited = clamp_arc(0.2, TAU - 1.5, FRAC_PI_2);
-        assert!(close(limited, 0.2 - FRAC_PI_2), "{limited}");
+        assert!(same_angle(limited, 0.2 - FRAC_PI_2), "{limited}");
         assert!((0.0..TAU).contains(&limited));
         // From 6.0 to 3.0 is 3.0 clockwise: stopped at 6.0 − π/2.
-        assert!(close(clamp_arc(6.0, 3.0, FRAC_PI_2), 6.0 - FRAC_PI_2));
+        assert!(same_angle(clamp_arc(6.0, 3.0, FRAC_PI_2), 6.0 - FRAC_PI_2));
     }
 
     #[test]
