@@ -17,6 +17,9 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use serde_json::{Value, json};
 
+use crate::participation::{ChoiceRequest, EntryRequest, StateView};
+use crate::study::{Game, Phase};
+use crate::web::api::{Chosen, ConsentRequest, Entered};
 use client::{Client, Timings};
 use policy::{Memory, Policy};
 
@@ -188,98 +191,57 @@ async fn play(
 ) -> anyhow::Result<()> {
     let mut rng = SeededRng::seed_from_u64(config.seed.wrapping_mul(1_000_003).wrapping_add(i));
     let has = |f| config.faults.contains(&f);
-    let entered = client
-        .call(
-            "enter",
-            "POST",
-            &format!("/api/studies/{}/participants", config.study),
-            None,
-            Some(json!({"bot": true})),
-        )
-        .await?;
-    let code = entered["participant"]
-        .as_str()
-        .unwrap_or_default()
-        .to_string();
-    let token = entered["token"].as_str().unwrap_or_default().to_string();
+    let bot = EntryRequest {
+        bot: true,
+        ..EntryRequest::default()
+    };
+    let entry = format!("/api/studies/{}/participants", config.study);
+    let entered: Entered = client.post("enter", &entry, None, &bot).await?;
+    let (code, token) = (entered.participant, entered.token);
     out.code = Some(code.clone());
-    let game = entered["state"]["game"]
-        .as_str()
-        .unwrap_or("tag")
-        .to_string();
-    let policy = config.policy.for_bot(&game, &mut rng);
+    let game = entered.state.game;
+    let policy = config.policy.for_bot(game, &mut rng);
     let path = |what: &str| format!("/api/participants/{code}/{what}");
-    client
-        .call(
-            "consent",
-            "POST",
-            &path("consent"),
-            Some(&token),
-            Some(json!({"agree": true})),
-        )
+    let me = format!("/api/participants/{code}");
+    let token = Some(token.as_str());
+    let agree = ConsentRequest { agree: true };
+    let _: StateView = client
+        .post("consent", &path("consent"), token, &agree)
         .await?;
-    client
-        .call(
-            "practice/skip",
-            "POST",
-            &path("practice/skip"),
-            Some(&token),
-            Some(json!({})),
-        )
+    let _: StateView = client
+        .post("practice/skip", &path("practice/skip"), token, &json!({}))
         .await?;
     let abandons = has(Fault::Abandon) && i % 4 == 3;
-    let mut state = client
-        .call(
-            "state",
-            "GET",
-            &format!("/api/participants/{code}"),
-            Some(&token),
-            None,
-        )
-        .await?;
+    let mut state: StateView = client.get("state", &me, token).await?;
     let mut mem = Memory::default();
     let (mut robot_final, mut robot_pick, mut caught) = (None, None, false);
     let mut stalled_in = None;
     loop {
-        match state["phase"].as_str().unwrap_or("") {
-            "done" => {
-                out.finished = state["completion_code"].is_string();
+        match state.phase {
+            Phase::Done => {
+                out.finished = state.completion_code.is_some();
                 return Ok(());
             }
-            "break" => {
+            Phase::Break => {
                 state = client
-                    .call(
-                        "continue",
-                        "POST",
-                        &path("continue"),
-                        Some(&token),
-                        Some(json!({})),
-                    )
+                    .post("continue", &path("continue"), token, &json!({}))
                     .await?;
                 mem = Memory::default();
                 caught = false;
                 continue;
             }
-            "block1" | "block2" => {}
-            other => anyhow::bail!("unexpected phase {other:?}"),
+            Phase::Block1 | Phase::Block2 => {}
+            other => anyhow::bail!("unexpected phase {}", other.name()),
         }
-        if !state["waiting"].is_null() {
+        if state.waiting.is_some() {
             tokio::time::sleep(Duration::from_millis(500)).await;
-            state = client
-                .call(
-                    "state",
-                    "GET",
-                    &format!("/api/participants/{code}"),
-                    Some(&token),
-                    None,
-                )
-                .await?;
+            state = client.get("state", &me, token).await?;
             continue;
         }
         let (block, k, of) = (
-            state["block"].as_i64().unwrap_or(0),
-            state["interaction"].as_i64().unwrap_or(1),
-            state["of"].as_i64().unwrap_or(1),
+            state.block.unwrap_or(0),
+            state.interaction.unwrap_or(1),
+            state.of.unwrap_or(1),
         );
         if abandons && block == 1 && k > of / 2 {
             out.abandoned = true;
@@ -290,75 +252,60 @@ async fn play(
             tokio::time::sleep(Duration::from_millis(rng.random_range(1000..3000))).await;
         }
         think(config, &mut rng).await;
-        let mut body = json!({"block": block, "interaction": k});
-        let choice = if game == "tag" {
-            let max = state["max_step"]
-                .as_f64()
-                .unwrap_or(std::f64::consts::FRAC_PI_2) as f32;
-            // A reload loses the bot's memory: it carries on from the server's last place.
-            if mem.theta.is_none() {
-                mem.theta = state["previous_theta"].as_f64().map(|t| t as f32);
-            }
-            let t = policy::next_theta(&policy, &mut mem, robot_final, caught, max, &mut rng);
-            body["theta"] = json!(t);
-            t as f64
-        } else {
-            let b = policy::next_block(&policy, &mut mem, robot_pick, &mut rng);
-            body["block_index"] = json!(b);
-            b as f64
+        let mut choice = ChoiceRequest {
+            block,
+            interaction: k,
+            theta: None,
+            block_index: None,
+            client_ms: None,
         };
-        let answer = client
-            .call(
-                "choices",
-                "POST",
-                &path("choices"),
-                Some(&token),
-                Some(body.clone()),
-            )
+        let chosen = match game {
+            Game::Tag => {
+                // A reload loses the bot's memory: it carries on from the server's last place.
+                if mem.theta.is_none() {
+                    mem.theta = state.previous_theta.map(|t| t as f32);
+                }
+                let t = policy::next_theta(
+                    &policy,
+                    &mut mem,
+                    robot_final,
+                    caught,
+                    state.max_step,
+                    &mut rng,
+                );
+                choice.theta = Some(f64::from(t));
+                f64::from(t)
+            }
+            Game::Blocks => {
+                let b = policy::next_block(&policy, &mut mem, robot_pick, &mut rng);
+                choice.block_index = Some(b as i64);
+                b as f64
+            }
+        };
+        let answer: Chosen = client
+            .post("choices", &path("choices"), token, &choice)
             .await?;
         if has(Fault::Resubmit) {
-            let again = client
-                .call(
-                    "choices",
-                    "POST",
-                    &path("choices"),
-                    Some(&token),
-                    Some(body),
-                )
+            let again: Chosen = client
+                .post("choices", &path("choices"), token, &choice)
                 .await?;
             anyhow::ensure!(
-                again["result"] == answer["result"],
+                again.result == answer.result,
                 "a resubmission got another answer"
             );
         }
-        out.acknowledged.push((
-            block,
-            k,
-            answer["result"]["theta"].as_f64().unwrap_or(choice),
-        ));
+        let result = answer.result;
+        out.acknowledged
+            .push((i64::from(block), k, result.theta.unwrap_or(chosen)));
         if let Some(p) = &config.progress {
             p.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
-        let path_pts = answer["result"]["path"]
-            .as_array()
-            .cloned()
-            .unwrap_or_default();
-        robot_final = path_pts
-            .last()
-            .and_then(|p| Some([p[0].as_f64()? as f32, p[1].as_f64()? as f32]));
-        robot_pick = answer["result"]["robot_block"].as_u64().map(|b| b as usize);
-        caught = answer["result"]["caught"].as_bool().unwrap_or(false);
-        state = answer["state"].clone();
+        robot_final = result.path.last().copied();
+        robot_pick = result.robot_block.map(|b| b as usize);
+        caught = result.caught.unwrap_or(false);
+        state = answer.state;
         if has(Fault::Reload) && k % config.reload_every.max(1) == 0 {
-            state = client
-                .call(
-                    "state",
-                    "GET",
-                    &format!("/api/participants/{code}"),
-                    Some(&token),
-                    None,
-                )
-                .await?;
+            state = client.get("state", &me, token).await?;
             mem = Memory {
                 step: mem.step,
                 ..Memory::default()

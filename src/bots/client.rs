@@ -6,6 +6,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use reqwest::Method;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 use serde_json::Value;
 
 /// Timings and errors gathered over a run.
@@ -59,23 +62,45 @@ impl Client {
             .or_insert(0) += 1;
     }
 
-    /// One JSON call; retries unreachable servers, 503 and other 5xx answers with backoff (a
-    /// choice is safe to resend: the server stores it once); fails on any 4xx.
-    pub async fn call(
+    /// `GET path`, read as the API's type `T` (timed as `endpoint`).
+    pub async fn get<T: DeserializeOwned>(
         &self,
         endpoint: &str,
-        method: &str,
+        path: &str,
+        token: Option<&str>,
+    ) -> anyhow::Result<T> {
+        self.call(endpoint, Method::GET, path, token, None).await
+    }
+
+    /// `POST path` with the JSON of `body`, the answer read as the API's type `T`.
+    pub async fn post<T: DeserializeOwned>(
+        &self,
+        endpoint: &str,
+        path: &str,
+        token: Option<&str>,
+        body: &impl Serialize,
+    ) -> anyhow::Result<T> {
+        let body = serde_json::to_value(body).context("a request body encodes")?;
+        self.call(endpoint, Method::POST, path, token, Some(body))
+            .await
+    }
+
+    /// One JSON call; retries unreachable servers, 503 and other 5xx answers with backoff (a
+    /// choice is safe to resend: the server stores it once); fails on any 4xx.
+    async fn call<T: DeserializeOwned>(
+        &self,
+        endpoint: &str,
+        method: Method,
         path: &str,
         token: Option<&str>,
         body: Option<Value>,
-    ) -> anyhow::Result<Value> {
+    ) -> anyhow::Result<T> {
         let deadline = Instant::now() + self.retry_for;
         let mut backoff = Duration::from_millis(100);
         loop {
-            let mut req = match method {
-                "GET" => self.http.get(format!("{}{path}", self.base)),
-                _ => self.http.post(format!("{}{path}", self.base)),
-            };
+            let mut req = self
+                .http
+                .request(method.clone(), format!("{}{path}", self.base));
             if let Some(t) = token {
                 req = req.bearer_auth(t);
             }
@@ -95,8 +120,12 @@ impl Client {
                         timings.by_endpoint.entry(key.clone()).or_default().push(ms);
                         timings.sent_s.entry(key).or_default().push(sent);
                         drop(timings);
-                        return serde_json::from_str(&text)
-                            .with_context(|| format!("{endpoint}: the answer is not JSON"));
+                        return serde_json::from_str(&text).with_context(|| {
+                            format!(
+                                "{endpoint}: the answer is not what the API documents: {}",
+                                super::short(&Value::String(text))
+                            )
+                        });
                     }
                     self.count_error(status.as_str());
                     if !status.is_server_error() {

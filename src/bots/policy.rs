@@ -9,6 +9,7 @@ use crate::envs::blocks::{BlockPartner, N_BLOCKS};
 use crate::envs::circle::{self, CircleDynamics};
 use crate::envs::circle_ood::OodRule;
 use crate::envs::tag::clamp_arc;
+use crate::study::Game;
 
 /// How a tag evader like the paper's players hides: adversarial rules of its own.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,26 +113,26 @@ impl Policy {
         Ok(p)
     }
 
-    /// True when the policy plays the game `game` (`tag` or `blocks`).
-    pub fn fits(&self, game: &str) -> bool {
+    /// True when the policy plays the game `game`.
+    pub fn fits(&self, game: Game) -> bool {
         match self {
             Policy::Circle(_) | Policy::CircleN | Policy::Ood(_) | Policy::Evader(..) => {
-                game == "tag"
+                game == Game::Tag
             }
-            Policy::Blocks(_) => game == "blocks",
+            Policy::Blocks(_) => game == Game::Blocks,
             Policy::Mixed | Policy::People => true,
         }
     }
 
     /// A concrete policy for one bot: `mixed` draws one of the game's rules.
-    pub fn for_bot(&self, game: &str, rng: &mut SeededRng) -> Policy {
+    pub fn for_bot(&self, game: Game, rng: &mut SeededRng) -> Policy {
         if *self == Policy::People {
             return people(game, rng);
         }
         if *self != Policy::Mixed {
             return self.clone();
         }
-        if game == "tag" {
+        if game == Game::Tag {
             match rng.random_range(0..9) {
                 i @ 0..4 => Policy::Circle(CircleDynamics::ALL[i]),
                 4 => Policy::CircleN,
@@ -156,8 +157,8 @@ impl Policy {
 }
 
 /// One of the paper-like people of [`Policy::People`].
-fn people(game: &str, rng: &mut SeededRng) -> Policy {
-    if game == "tag" {
+fn people(game: Game, rng: &mut SeededRng) -> Policy {
+    if game == Game::Tag {
         let kind = [Evader::Away, Evader::Stubborn][rng.random_range(0..2)];
         return Policy::Evader(kind, rng.random_bool(0.5));
     }
@@ -313,7 +314,7 @@ mod tests {
             "noisy-away",
             "noisy-stubborn",
         ] {
-            assert!(Policy::parse(name).unwrap().fits("tag"), "{name}");
+            assert!(Policy::parse(name).unwrap().fits(Game::Tag), "{name}");
         }
         for name in [
             "in-order",
@@ -322,9 +323,9 @@ mod tests {
             "copy-robot",
             "avoid-robot",
         ] {
-            assert!(Policy::parse(name).unwrap().fits("blocks"), "{name}");
+            assert!(Policy::parse(name).unwrap().fits(Game::Blocks), "{name}");
         }
-        assert!(Policy::parse("people").unwrap().fits("tag"));
+        assert!(Policy::parse("people").unwrap().fits(Game::Tag));
         for name in [
             "competitive",
             "collaborative",
@@ -333,14 +334,14 @@ mod tests {
             "random",
             "noisy-competitive",
         ] {
-            assert!(Policy::parse(name).unwrap().fits("blocks"), "{name}");
+            assert!(Policy::parse(name).unwrap().fits(Game::Blocks), "{name}");
         }
         assert!(
             Policy::parse("chess")
                 .unwrap_err()
                 .contains("unknown policy")
         );
-        assert!(!Policy::parse("circle1").unwrap().fits("blocks"));
+        assert!(!Policy::parse("circle1").unwrap().fits(Game::Blocks));
     }
 
     #[test]
@@ -466,7 +467,7 @@ mod tests {
         let mut rng = SeededRng::seed_from_u64(5);
         for _ in 0..50 {
             let Policy::Blocks(BlockPartner::Noisy(rule, slips)) =
-                Policy::People.for_bot("blocks", &mut rng)
+                Policy::People.for_bot(Game::Blocks, &mut rng)
             else {
                 panic!("people's block rules slip");
             };
@@ -476,7 +477,7 @@ mod tests {
             }
         }
         assert!(matches!(
-            Policy::People.for_bot("tag", &mut rng),
+            Policy::People.for_bot(Game::Tag, &mut rng),
             Policy::Evader(..)
         ));
     }

@@ -7,8 +7,9 @@ use crate::db::plan::PlanRow;
 use crate::envs::circle;
 use crate::study::{Game, Phase, RobotLabel};
 
-/// What a participant's page needs to show where they are.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// What a participant's page needs to show where they are (read back by the bots, which do
+/// without the robot's label).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StateView {
     /// The participant's public code.
     pub participant: String,
@@ -27,6 +28,7 @@ pub struct StateView {
     /// Interactions in this block.
     pub of: Option<i64>,
     /// The robot's neutral name and colour.
+    #[serde(skip_deserializing)]
     pub robot: Option<RobotLabel>,
     /// Tag: the last hiding place in this block.
     pub previous_theta: Option<f64>,
@@ -43,7 +45,7 @@ pub struct StateView {
 }
 
 /// Why a participant must wait.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Waiting {
     /// In words.
     pub reason: String,
@@ -52,7 +54,7 @@ pub struct Waiting {
 }
 
 /// The body of `POST /api/studies/{study}/participants`.
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EntryRequest {
     /// Prolific's PROLIFIC_PID.
@@ -69,7 +71,7 @@ pub struct EntryRequest {
 }
 
 /// The body of `POST /api/participants/{participant}/choices`.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChoiceRequest {
     /// 0 (practice), 1 or 2.
@@ -85,7 +87,7 @@ pub struct ChoiceRequest {
 }
 
 /// What a choice got: the robot's path and the measures.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ResultView {
     /// The block.
     pub block: i64,

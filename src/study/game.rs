@@ -4,13 +4,15 @@ use std::f32::consts::TAU;
 use std::fmt;
 use std::str::FromStr;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::agents::{Interaction, Plan};
 use crate::envs::{DEFAULT_REWARD_SCALE, HORIZON, blocks, circle, clip, tag};
 
 /// The game of a study.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum, sqlx::Type)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, sqlx::Type,
+)]
 #[serde(rename_all = "lowercase")]
 #[sqlx(rename_all = "lowercase")]
 pub enum Game {

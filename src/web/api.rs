@@ -13,7 +13,7 @@ use crate::participation::{self as flow, ChoiceRequest, EntryRequest, ResultView
 const TOUCH_EVERY_MS: i64 = 5_000;
 
 /// The answer to entering a study.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 pub struct Entered {
     /// The participant's public code.
     pub participant: String,
@@ -74,7 +74,7 @@ pub async fn get_participant(
 }
 
 /// The body of `consent`.
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConsentRequest {
     /// True to take part.
@@ -116,7 +116,7 @@ pub async fn skip_practice(
 }
 
 /// The answer to a choice.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 pub struct Chosen {
     /// The robot's path and the measures.
     pub result: ResultView,
