@@ -48,7 +48,10 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         .await;
         pool.close().await;
         for (path, rows) in written? {
-            println!("{}: {rows} rows", path.display());
+            match rows {
+                Some(rows) => println!("{}: {rows} rows", path.display()),
+                None => println!("{}: the study and its robots", path.display()),
+            }
         }
         Ok(())
     })
@@ -57,7 +60,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
 /// The four exports of `study` into the directory `out` (created if needed), from one read
 /// transaction so that they are one snapshot even while the server writes, and `study.json`
 /// (the study and what its robots' checkpoints in `data_dir` say of them); returns each file
-/// with its rows.
+/// with its rows (`None` for `study.json`).
 pub async fn write_all(
     pool: &SqlitePool,
     study: &StudyRow,
@@ -65,7 +68,7 @@ pub async fn write_all(
     out: &Path,
     format: Format,
     include_bots: bool,
-) -> anyhow::Result<Vec<(PathBuf, u64)>> {
+) -> anyhow::Result<Vec<(PathBuf, Option<u64>)>> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
     let mut tx = pool.begin().await?;
@@ -91,14 +94,14 @@ pub async fn write_all(
             _ => export::paired(db, study, include_bots, format, w).await,
         }
         .with_context(|| format!("writing {}", path.display()))?;
-        written.push((path, rows));
+        written.push((path, Some(rows)));
     }
     tx.rollback().await?;
     let path = out.join("study.json");
     let record = serde_json::to_string_pretty(&study_record(study, data_dir)?)? + "\n";
     std::fs::write(&path, record)
         .with_context(|| format!("--out: cannot write {}", path.display()))?;
-    written.push((path, 1));
+    written.push((path, None));
     Ok(written)
 }
 

@@ -61,16 +61,26 @@ pub fn col(name: impl Into<String>, kind: Kind) -> Column {
 
 /// A table being written: the header at once, then each row as it comes.
 pub struct Table<W: Write> {
-    out: W,
-    format: Format,
+    sink: Sink<W>,
     columns: Vec<Column>,
     names: Vec<String>,
     rows: u64,
 }
 
+/// Where the rows go: through the `csv` crate's writer, or as JSON Lines.
+enum Sink<W: Write> {
+    Csv(Box<csv::Writer<W>>),
+    Json(W),
+}
+
+/// The CSV writer of the exports: RFC 4180 quoting where needed, `\n` line ends.
+fn csv_writer<W: Write>(out: W) -> csv::Writer<W> {
+    csv::WriterBuilder::new().from_writer(out)
+}
+
 impl<W: Write> Table<W> {
     /// Starts a table (writes the CSV header).
-    pub fn new(mut out: W, format: Format, columns: Vec<Column>) -> anyhow::Result<Self> {
+    pub fn new(out: W, format: Format, columns: Vec<Column>) -> anyhow::Result<Self> {
         let names: Vec<String> = columns
             .iter()
             .flat_map(|c| match c.kind {
@@ -78,13 +88,16 @@ impl<W: Write> Table<W> {
                 _ => vec![c.name.clone()],
             })
             .collect();
-        if format == Format::Csv {
-            let header: Vec<String> = names.iter().map(|n| csv_field(n)).collect();
-            writeln!(out, "{}", header.join(","))?;
-        }
+        let sink = match format {
+            Format::Csv => {
+                let mut w = Box::new(csv_writer(out));
+                w.write_record(&names)?;
+                Sink::Csv(w)
+            }
+            Format::Json => Sink::Json(out),
+        };
         Ok(Table {
-            out,
-            format,
+            sink,
             columns,
             names,
             rows: 0,
@@ -99,9 +112,10 @@ impl<W: Write> Table<W> {
             row.len(),
             self.columns.len()
         );
+        let json = matches!(self.sink, Sink::Json(_));
+        // CSV: each field as text, quoted by the writer; JSON: each value encoded.
         let mut fields: Vec<String> = Vec::with_capacity(self.names.len());
         for (i, c) in self.columns.iter().enumerate() {
-            let (csv, json) = (self.format == Format::Csv, self.format == Format::Json);
             let context = || format!("column {}", c.name);
             match c.kind {
                 Kind::Int => {
@@ -121,19 +135,19 @@ impl<W: Write> Table<W> {
                     let v: Option<String> = row.try_get_unchecked(i).with_context(context)?;
                     fields.push(match v {
                         None => null(json),
-                        Some(s) if csv => csv_field(&defuse_formula(&s)),
-                        Some(s) => serde_json::to_string(&s)?,
+                        Some(s) if json => serde_json::to_string(&s)?,
+                        Some(s) => defuse_formula(&s).into_owned(),
                     });
                 }
                 Kind::Json => {
                     let v: Option<String> = row.try_get_unchecked(i).with_context(context)?;
                     fields.push(match v {
                         None => null(json),
-                        Some(s) if csv => csv_field(&s),
                         // Parsed, so that a damaged cell cannot break the JSON line.
-                        Some(s) => serde_json::from_str::<serde_json::Value>(&s)
+                        Some(s) if json => serde_json::from_str::<serde_json::Value>(&s)
                             .with_context(|| format!("column {}: stored text is not JSON", c.name))?
                             .to_string(),
+                        Some(s) => s,
                     });
                 }
                 Kind::Time => {
@@ -141,15 +155,15 @@ impl<W: Write> Table<W> {
                     fields.push(v.map_or(null(json), |v| v.to_string()));
                     fields.push(match v {
                         None => null(json),
-                        Some(ms) if csv => iso8601(ms),
-                        Some(ms) => format!("\"{}\"", iso8601(ms)),
+                        Some(ms) if json => format!("\"{}\"", iso8601(ms)),
+                        Some(ms) => iso8601(ms),
                     });
                 }
             }
         }
-        match self.format {
-            Format::Csv => writeln!(self.out, "{}", fields.join(","))?,
-            Format::Json => {
+        match &mut self.sink {
+            Sink::Csv(w) => w.write_record(&fields)?,
+            Sink::Json(out) => {
                 let mut line = String::from("{");
                 for (k, (name, value)) in self.names.iter().zip(&fields).enumerate() {
                     if k > 0 {
@@ -160,7 +174,7 @@ impl<W: Write> Table<W> {
                     line.push_str(value);
                 }
                 line.push('}');
-                writeln!(self.out, "{line}")?;
+                writeln!(out, "{line}")?;
             }
         }
         self.rows += 1;
@@ -168,8 +182,11 @@ impl<W: Write> Table<W> {
     }
 
     /// Flushes the output; returns the number of rows written (the header not counted).
-    pub fn finish(mut self) -> anyhow::Result<u64> {
-        self.out.flush()?;
+    pub fn finish(self) -> anyhow::Result<u64> {
+        match self.sink {
+            Sink::Csv(mut w) => w.flush()?,
+            Sink::Json(mut out) => out.flush()?,
+        }
         Ok(self.rows)
     }
 }
@@ -177,15 +194,6 @@ impl<W: Write> Table<W> {
 /// An absent value: an empty CSV field, or JSON `null`.
 fn null(json: bool) -> String {
     if json { "null".into() } else { String::new() }
-}
-
-/// A CSV field, quoted when it holds a comma, a quote or a line break.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
 }
 
 /// Text that a spreadsheet would run as a formula (labels come from entry links, which anyone
@@ -232,10 +240,16 @@ mod tests {
 
     #[test]
     fn csv_fields_are_quoted_only_when_needed() {
-        assert_eq!(csv_field("plain"), "plain");
-        assert_eq!(csv_field("a,b"), "\"a,b\"");
-        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
-        assert_eq!(csv_field("two\nlines"), "\"two\nlines\"");
+        let mut w = csv_writer(Vec::new());
+        w.write_record(["plain", "a,b", "say \"hi\"", "two\nlines", ""])
+            .unwrap();
+        w.write_record(["cr\r", "1.5", "[0.1,0.2]", "'=1", "x"])
+            .unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(
+            text,
+            "plain,\"a,b\",\"say \"\"hi\"\"\",\"two\nlines\",\n\"cr\r\",1.5,\"[0.1,0.2]\",'=1,x\n"
+        );
         assert_eq!(defuse_formula("=HYPERLINK(1)"), "'=HYPERLINK(1)");
         assert_eq!(defuse_formula("alice"), "alice");
     }
