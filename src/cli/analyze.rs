@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
+
 use crate::db::export;
 use crate::stats::summary::{self, Analysis, Comparison, Descriptive};
 use crate::stats::wilcoxon::{EXACT_MAX_N, format_p};
@@ -21,6 +23,10 @@ pub struct Opts {
     /// Include simulated participants (left out by default).
     #[arg(long)]
     pub include_bots: bool,
+    /// Also draw the analysis's figures (the paper's measure per participant, the measure by
+    /// interaction, blocks' Block Frequency) into this directory, as PNG and SVG.
+    #[arg(long)]
+    pub figures: Option<PathBuf>,
 }
 
 /// Prints the analysis.
@@ -28,18 +34,28 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    let analysis = runtime.block_on(async {
+    let data = runtime.block_on(async {
         let (pool, study) = super::export::open_study(&opts.data_dir, &opts.study).await?;
         let mut tx = pool.begin().await?;
         let data = export::analysis_data(&mut tx, &study, opts.include_bots).await?;
         tx.rollback().await?;
         pool.close().await;
-        anyhow::Ok(summary::analyze(&data))
+        anyhow::Ok(data)
     })?;
+    let analysis = summary::analyze(&data);
     if opts.json {
         println!("{}", serde_json::to_string(&analysis)?);
     } else {
         print!("{}", report(&analysis));
+    }
+    if let Some(dir) = &opts.figures {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--figures {}: cannot create the directory", dir.display()))?;
+        for f in summary::figures::of(&data) {
+            for path in f.write(dir)? {
+                eprintln!("wrote {}", path.display());
+            }
+        }
     }
     Ok(())
 }

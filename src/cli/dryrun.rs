@@ -262,15 +262,16 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
     let s = study::by_slug(&pool, slug).await?.context("the study")?;
     super::export::write_all(&pool, &s, data, &opts.out, Format::Csv, true).await?;
     let mut tx = pool.begin().await?;
-    let analysis = summary::analyze(&export::analysis_data(&mut tx, &s, true).await?);
+    let data = export::analysis_data(&mut tx, &s, true).await?;
     tx.rollback().await?;
+    let analysis = summary::analyze(&data);
     std::fs::write(
         opts.out.join("analysis.json"),
         serde_json::to_string_pretty(&analysis)? + "\n",
     )?;
     let played = interaction::played(&pool, s.id).await?;
     pool.close().await;
-    let figures = figures::draw(&opts.out, opts.game, &played, per_robot)?;
+    let figures = figures::draw(&opts.out, &data, &played, per_robot)?;
 
     let record = Record {
         game: opts.game,

@@ -2,6 +2,8 @@
 //! both robots complete): the paper's measure per participant under each robot, the measure by
 //! interaction within a block, and for blocks the Block Frequency of people and robots.
 
+use std::path::{Path, PathBuf};
+
 use super::{Measure, StudyData};
 use crate::plot::{BarChart, LineChart, Series, lighter, method_color, method_label};
 use crate::study::{Game, ROBOTS};
@@ -29,6 +31,17 @@ impl Chart {
         match self {
             Chart::Line(c) => crate::plot::line_chart_svg(c),
             Chart::Bars(c) => crate::plot::bar_chart_svg(c),
+        }
+    }
+}
+
+impl Figure {
+    /// Writes the figure as `dir/{name}.png` and `dir/{name}.svg`; returns the two paths.
+    pub fn write(&self, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+        let stem = dir.join(&self.name);
+        match &self.chart {
+            Chart::Line(c) => crate::plot::line_chart(&stem, c),
+            Chart::Bars(c) => crate::plot::bar_chart(&stem, c),
         }
     }
 }
@@ -143,7 +156,8 @@ pub fn of(data: &StudyData) -> Vec<Figure> {
             chart: Chart::Bars(BarChart {
                 title: format!("Blocks: Block Frequency ({} participants)", data.completed),
                 y_label: "share of picks".into(),
-                categories: (1..=f.rili.participant.len())
+                // Numbered as the API and the report number them (0 to 4).
+                categories: (0..f.rili.participant.len())
                     .map(|b| format!("block {b}"))
                     .collect(),
                 groups,

@@ -12,11 +12,24 @@ fn json(path: &std::path::Path) -> serde_json::Value {
 fn a_tiny_dry_run_of_each_study_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     for (game, extra, figures, preset) in [
-        ("tag", vec![], ["tag-times-caught", "tag-distance"], "paper"),
+        (
+            "tag",
+            vec![],
+            [
+                "tag-times-caught",
+                "tag-distance-by-interaction",
+                "tag-distance",
+            ],
+            "paper",
+        ),
         (
             "blocks",
             vec!["--pretrain-interactions", "60", "--preset", "fast"],
-            ["blocks-matching", "blocks-frequency"],
+            [
+                "blocks-matching-blocks",
+                "blocks-matching-blocks-by-interaction",
+                "blocks-frequency",
+            ],
             "fast",
         ),
     ] {

@@ -129,6 +129,40 @@ pub fn a_study_whose_finishers_are_all_bots_has_no_pairs_by_default(s: &Studies)
             assert_eq!((counts.len(), total), (5, 9), "{method} {who}");
         }
     }
+    // --figures draws the analysis's three blocks figures, numbered as the report numbers them.
+    let out = tempfile::tempdir().unwrap();
+    let figures = out.path().join("figures");
+    let args = [
+        "analyze",
+        "--data-dir",
+        s.dir(),
+        "--study",
+        "blocks",
+        "--include-bots",
+    ];
+    rili_ok(&[&args[..], &["--figures", figures.to_str().unwrap()]].concat());
+    for name in [
+        "blocks-matching-blocks",
+        "blocks-matching-blocks-by-interaction",
+        "blocks-frequency",
+    ] {
+        for ext in ["png", "svg"] {
+            let size =
+                std::fs::metadata(figures.join(format!("{name}.{ext}"))).map_or(0, |m| m.len());
+            assert!(size > 1000, "{name}.{ext} is missing or nearly empty");
+        }
+    }
+    let svg = std::fs::read_to_string(figures.join("blocks-frequency.svg")).unwrap();
+    assert!(
+        svg.contains("block 0") && svg.contains("block 4"),
+        "blocks 0 to 4"
+    );
+    // A --figures that is a file: refused, naming the flag, the file left as it was.
+    let file = out.path().join("plain-file");
+    std::fs::write(&file, "keep me").unwrap();
+    let err = rili_err(&[&args[..], &["--figures", file.to_str().unwrap()]].concat());
+    assert!(err.contains("--figures"), "{err}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
 }
 
 /// A data directory with the default studies and nobody in them.
