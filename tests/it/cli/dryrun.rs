@@ -93,3 +93,47 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
     ]);
     assert!(again.contains("--out"), "{again}");
 }
+
+#[test]
+fn a_dry_run_in_lockstep_repeats_exactly_with_its_seed() {
+    // 2 bots × 30 per robot: 60 interactions per robot, so each robot learns (100 updates)
+    // and plans from what it learned before the study ends.
+    let dir = tempfile::tempdir().unwrap();
+    let played: Vec<Vec<Vec<String>>> = ["a", "b"]
+        .iter()
+        .map(|name| {
+            let out = dir.path().join(name);
+            rili_ok(&[
+                "dryrun",
+                "tag",
+                "--out",
+                out.to_str().unwrap(),
+                "--participants",
+                "2",
+                "--interactions-per-robot",
+                "30",
+                "--seed",
+                "6",
+            ]);
+            let rows = csv_rows(&out.join("interactions.csv"));
+            // Everything but the clock and the participants' random codes.
+            let keep: Vec<usize> = (0..rows[0].len())
+                .filter(|&i| {
+                    let name = rows[0][i].as_str();
+                    !["participant", "received_ms", "received_at", "client_ms"].contains(&name)
+                })
+                .collect();
+            rows.iter()
+                .map(|r| keep.iter().map(|&i| r[i].clone()).collect())
+                .collect()
+        })
+        .collect();
+    let (a, b) = (&played[0], &played[1]);
+    let updates = a[0].iter().position(|c| c == "updates_at_plan").unwrap();
+    assert!(
+        a.iter().skip(1).any(|r| r[updates] != "0"),
+        "the robots planned after learning"
+    );
+    assert_eq!(a.len(), 1 + 2 * 2 * 30);
+    assert_eq!(a, b, "the same seed plays the same study");
+}
