@@ -27,9 +27,23 @@ function animatePath(segments, ms, step, finish) {
   setTimeout(end, ms + 500); // in case frames are throttled
 }
 
+// Sends a choice and plays the answer: setBusy(true) and setBusy(false) around the call; with an
+// answer, got(answer), then its robot path played with frame(shown) on each frame and
+// end(segments) once, both skipped when stopped() says the round is over already. Returns whether
+// an answer came (without one, ctx.submit has said why).
+export async function sendAndPlay(ctx, body, ms, { setBusy, got, stopped, frame, end }) {
+  setBusy(true);
+  const answer = await ctx.submit(body);
+  setBusy(false);
+  if (!answer) return false;
+  got(answer);
+  playPath(answer.result.path, ms, stopped, frame, end);
+  return true;
+}
+
 // Plays a result's robot path (`path` holds segments + 1 points): step(shown) on each frame and
 // end(segments) once, both skipped when stopped() says the round is over already.
-export function playPath(path, ms, stopped, step, end) {
+function playPath(path, ms, stopped, step, end) {
   const segments = path.length - 1;
   animatePath(
     segments,

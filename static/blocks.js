@@ -1,7 +1,7 @@
 // The blocks game: the participant picks one of five blocks; the robot's arm (starting at
 // (0.5, 0)) reaches for one of the same five blocks at (-1 + 0.5k, 1.0) on its side. Its pick is
 // the block nearest to where the arm ends. World coordinates have y up, in the participant's view.
-import { playPath } from "./animate.js";
+import { sendAndPlay } from "./animate.js";
 
 const BLOCKS = [
   { name: "red", color: "#d62728" },
@@ -121,42 +121,34 @@ export function create(root, ctx) {
       return;
     }
     if (waiting) return;
-    busy = true;
-    updateButton();
-    const answer = await ctx.submit({ block_index: chosen });
-    busy = false;
-    if (!answer) {
-      updateButton();
-      return;
-    }
-    result = answer.result;
-    nextState = answer.state;
-    buttons.forEach((b) => (b.disabled = true));
-    updateButton();
-    controls.hidden = true;
-    keys.hidden = true;
-    choiceLine.textContent = "The robot's arm moves\u2026";
-    animate();
-  }
-
-  // ------------------------------------------------------------ the result
-
-  function animate() {
-    playPath(
-      result.path,
-      ANIMATION_MS,
-      () => done,
-      (s) => {
+    await sendAndPlay(ctx, { block_index: chosen }, ANIMATION_MS, {
+      setBusy: (b) => {
+        busy = b;
+        updateButton();
+      },
+      got: (answer) => {
+        result = answer.result;
+        nextState = answer.state;
+        buttons.forEach((b) => (b.disabled = true));
+        updateButton();
+        controls.hidden = true;
+        keys.hidden = true;
+        choiceLine.textContent = "The robot's arm moves\u2026";
+      },
+      stopped: () => done,
+      frame: (s) => {
         shown = s;
         draw();
       },
-      (segments) => {
+      end: (segments) => {
         shown = segments;
         showOutcome();
         draw();
       },
-    );
+    });
   }
+
+  // ------------------------------------------------------------ the result
 
   function showOutcome() {
     done = true;

@@ -1,6 +1,6 @@
 // The tag game: the participant hides on the unit circle, the robot (starting at (0, 0.5)) tries
 // to reach them in 10 moves. World coordinates have y up; the canvas maps them to pixels.
-import { playPath } from "./animate.js";
+import { sendAndPlay } from "./animate.js";
 
 const EXTENT = 1.35; // half the width of the drawn square, in world units (grows to fit a path)
 const HOME = [0, 0.5]; // the robot's start
@@ -153,46 +153,38 @@ export function create(root, ctx) {
       return;
     }
     if (waiting) return;
-    busy = true;
-    updateButton();
-    const answer = await ctx.submit({ theta });
-    busy = false;
-    if (!answer) {
-      updateButton();
-      return;
-    }
-    result = answer.result;
-    nextState = answer.state;
-    hover = null;
-    // A robot that wandered far off is still drawn whole: zoom out to fit its path.
-    const far = Math.max(...result.path.map(([x, y]) => Math.max(Math.abs(x), Math.abs(y))));
-    extent = Math.max(EXTENT, far + 0.15);
-    updateButton();
-    controls.hidden = true;
-    keys.hidden = true;
-    choiceLine.textContent = "You hid at " + clockText(theta) + ".";
-    hint.textContent = "The robot moves\u2026";
-    animate();
-  }
-
-  // ------------------------------------------------------------ the result
-
-  function animate() {
-    playPath(
-      result.path,
-      ANIMATION_MS,
-      () => done,
-      (s) => {
+    await sendAndPlay(ctx, { theta }, ANIMATION_MS, {
+      setBusy: (b) => {
+        busy = b;
+        updateButton();
+      },
+      got: (answer) => {
+        result = answer.result;
+        nextState = answer.state;
+        hover = null;
+        // A robot that wandered far off is still drawn whole: zoom out to fit its path.
+        const far = Math.max(...result.path.map(([x, y]) => Math.max(Math.abs(x), Math.abs(y))));
+        extent = Math.max(EXTENT, far + 0.15);
+        updateButton();
+        controls.hidden = true;
+        keys.hidden = true;
+        choiceLine.textContent = "You hid at " + clockText(theta) + ".";
+        hint.textContent = "The robot moves\u2026";
+      },
+      stopped: () => done,
+      frame: (s) => {
         shown = s;
         draw();
       },
-      (segments) => {
+      end: (segments) => {
         shown = segments;
         draw();
         showOutcome();
       },
-    );
+    });
   }
+
+  // ------------------------------------------------------------ the result
 
   function showOutcome() {
     done = true;
