@@ -127,7 +127,8 @@ pub struct AgentConfig {
     /// from `alpha`, instead of keeping it fixed.
     #[config(default = false)]
     pub auto_alpha: bool,
-    /// The target entropy of automatic α; `None`: minus the action's size.
+    /// The target entropy of automatic α; `None`: minus the action's size, in the units of the
+    /// actions' box ([`agent::default_target_entropy`]).
     #[config(default = "None")]
     pub target_entropy: Option<f64>,
     /// Critic steps per update (1 as the paper; more critic steps on fresh batches per actor

@@ -104,9 +104,12 @@ impl Agent {
             tau: config.tau,
             alpha: config.alpha as f32,
             critic_layer_norm: config.critic_layer_norm,
-            target_entropy: config
-                .auto_alpha
-                .then(|| config.target_entropy.unwrap_or(-(spec.action_dim as f64)) as f32),
+            target_entropy: config.auto_alpha.then(|| {
+                config
+                    .target_entropy
+                    .unwrap_or_else(|| default_target_entropy(spec.action_dim, spec.action_bound))
+                    as f32
+            }),
         };
         let sac = Sac::new(
             s + latent_dim + oracle_dim,
@@ -442,6 +445,15 @@ impl Agent {
         }
         t
     }
+}
+
+/// The target entropy of automatic α when none is given: the usual −dim(A) for actions in
+/// `[-1, 1]`, carried into the actions' own box `[-bound, bound]` (the policy's log-density
+/// includes the scaling, `dim · ln bound`). For Circle's ±0.2 that is −5.22, where −2 would lie
+/// next to the box's largest entropy, 2 ln 0.4 = −1.83, and hold the policy near uniform.
+pub fn default_target_entropy(action_dim: usize, bound: f32) -> f64 {
+    let dim = action_dim as f64;
+    -dim + dim * f64::from(bound).ln()
 }
 
 fn latent_dim(method: Method, config: &AgentConfig) -> usize {

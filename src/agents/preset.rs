@@ -264,6 +264,21 @@ mod tests {
     }
 
     #[test]
+    fn automatic_alpha_aims_below_the_largest_entropy_of_the_action_box() {
+        use crate::agents::agent::default_target_entropy;
+        // Actions in [-1, 1]: the usual -dim(A).
+        assert_eq!(default_target_entropy(2, 1.0), -2.0);
+        // Circle's ±0.2: -2 + 2 ln 0.2, well below the uniform's 2 ln 0.4 = -1.83.
+        let circle = default_target_entropy(2, 0.2);
+        assert!(
+            (circle - (-2.0 + 2.0 * 0.2f64.ln())).abs() < 1e-6,
+            "{circle}"
+        );
+        let uniform = 2.0 * 0.4f64.ln();
+        assert!(circle < uniform - 3.0, "{circle} against {uniform}");
+    }
+
+    #[test]
     fn more_critic_steps_change_the_update_but_not_the_count() {
         let (mut one, mut r1) = filled(Method::Sac, small(), 60);
         let (mut two, mut r2) = filled(Method::Sac, small().with_critic_updates(2), 60);
