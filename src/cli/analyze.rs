@@ -92,7 +92,7 @@ pub fn report(a: &Analysis) -> String {
         }
     }
     if let Some(f) = &a.block_frequency {
-        out += "\nBlock Frequency (picks of blocks 0-4, complete participants)\n";
+        out += "\nBlock Frequency (picks of blocks 1-5 as the page numbers them, complete participants)\n";
         for (method, c) in [("RILI", &f.rili), ("LILI", &f.lili)] {
             out += &format!(
                 "  {method}: participants {:?}, robot {:?}\n",

@@ -156,8 +156,8 @@ pub fn of(data: &StudyData) -> Vec<Figure> {
             chart: Chart::Bars(BarChart {
                 title: format!("Blocks: Block Frequency ({} participants)", data.completed),
                 y_label: "share of picks".into(),
-                // Numbered as the API and the report number them (0 to 4).
-                categories: (0..f.rili.participant.len())
+                // Numbered as the participants' page and the dashboard number them (1 to 5).
+                categories: (1..=f.rili.participant.len())
                     .map(|b| format!("block {b}"))
                     .collect(),
                 groups,

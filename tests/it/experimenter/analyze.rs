@@ -129,7 +129,7 @@ pub fn a_study_whose_finishers_are_all_bots_has_no_pairs_by_default(s: &Studies)
             assert_eq!((counts.len(), total), (5, 9), "{method} {who}");
         }
     }
-    // --figures draws the analysis's three blocks figures, numbered as the report numbers them.
+    // --figures draws the analysis's three blocks figures, blocks numbered as the page shows them.
     let out = tempfile::tempdir().unwrap();
     let figures = out.path().join("figures");
     let args = [
@@ -154,8 +154,8 @@ pub fn a_study_whose_finishers_are_all_bots_has_no_pairs_by_default(s: &Studies)
     }
     let svg = std::fs::read_to_string(figures.join("blocks-frequency.svg")).unwrap();
     assert!(
-        svg.contains("block 0") && svg.contains("block 4"),
-        "blocks 0 to 4"
+        svg.contains("block 1") && svg.contains("block 5") && !svg.contains("block 0"),
+        "blocks 1 to 5"
     );
     // A --figures that is a file: refused, naming the flag, the file left as it was.
     let file = out.path().join("plain-file");
