@@ -110,9 +110,7 @@ pub async fn write_all(
 fn study_record(study: &StudyRow, data_dir: &Path) -> anyhow::Result<serde_json::Value> {
     let mut robots = serde_json::Map::new();
     for m in crate::study::ROBOTS {
-        let path = crate::db::DataDir::new(data_dir)
-            .agent_stem(&study.slug, m)
-            .with_extension("ckpt");
+        let path = crate::db::DataDir::new(data_dir).checkpoint(&study.slug, m);
         let header = if path.exists() {
             let h = crate::agents::Agent::read_header(&path)
                 .with_context(|| format!("reading {}", path.display()))?;

@@ -62,7 +62,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             bail!("--study {}: only blocks studies are pretrained (tag robots learn from scratch)", s.slug);
         }
         for m in crate::study::ROBOTS {
-            let ckpt = crate::db::DataDir::new(&opts.data_dir).agent_stem(&s.slug, m).with_extension("ckpt");
+            let ckpt = crate::db::DataDir::new(&opts.data_dir).checkpoint(&s.slug, m);
             if ckpt.exists() {
                 bail!("{} exists: the {m} robot of {} is trained already (remove it to pretrain again)", ckpt.display(), s.slug);
             }

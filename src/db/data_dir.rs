@@ -42,9 +42,16 @@ impl DataDir {
         self.root.join("agents")
     }
 
-    /// `agents/{study}-{method}`: the stem of one robot's files (`.ckpt`, `.pretraining.mem`).
-    pub fn agent_stem(&self, study: &str, method: Method) -> PathBuf {
-        self.agents().join(format!("{study}-{}", method.name()))
+    /// `agents/{study}-{method}.ckpt`: one robot's checkpoint.
+    pub fn checkpoint(&self, study: &str, method: Method) -> PathBuf {
+        self.agents()
+            .join(format!("{study}-{}.ckpt", method.name()))
+    }
+
+    /// `agents/{study}-{method}.pretraining.mem`: one robot's replay memory while it pretrains.
+    pub fn pretraining_memory(&self, study: &str, method: Method) -> PathBuf {
+        self.agents()
+            .join(format!("{study}-{}.pretraining.mem", method.name()))
     }
 }
 
@@ -59,8 +66,12 @@ mod tests {
         assert_eq!(d.lock_file(), Path::new("/srv/rili/rili.lock"));
         assert_eq!(d.admin_token(), Path::new("/srv/rili/admin-token"));
         assert_eq!(
-            d.agent_stem("tag", Method::Rili).with_extension("ckpt"),
+            d.checkpoint("tag", Method::Rili),
             Path::new("/srv/rili/agents/tag-rili.ckpt")
+        );
+        assert_eq!(
+            d.pretraining_memory("blocks-pilot", Method::Lili),
+            Path::new("/srv/rili/agents/blocks-pilot-lili.pretraining.mem")
         );
     }
 }

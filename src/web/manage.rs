@@ -71,12 +71,9 @@ pub async fn create_study(
     {
         return bad("completion_url must start with http:// or https://".into());
     }
-    let preset = match req.preset.as_deref() {
-        None => Preset::Paper,
-        Some(name) => match Preset::parse(name) {
-            Ok(p) => p,
-            Err(m) => return bad(m),
-        },
+    let preset = match req.preset.as_deref().map(Preset::parse).transpose() {
+        Ok(p) => p.unwrap_or(Preset::Paper),
+        Err(m) => return bad(m),
     };
     let consent = req
         .consent_text

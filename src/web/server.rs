@@ -139,12 +139,12 @@ pub async fn start_learner(
         let i = Game::interaction(&parse(&states)?, &parse(&actions)?, &parse(&rewards)?);
         history.push((participant as u64, i));
     }
-    let stem = DataDir::new(&opts.data_dir).agent_stem(&s.slug, method);
+    let dir = DataDir::new(&opts.data_dir);
     Ok(Learner::start(LearnerOptions {
         method,
         game,
-        checkpoint: stem.with_extension("ckpt"),
-        pretraining_memory: stem.with_extension("pretraining.mem"),
+        checkpoint: dir.checkpoint(&s.slug, method),
+        pretraining_memory: dir.pretraining_memory(&s.slug, method),
         pretrain_interactions: if game == Game::Blocks {
             opts.pretrain_interactions
         } else {

@@ -428,17 +428,20 @@ async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_partici
     for m in ["rili", "lili"] {
         let ckpt = dir.path().join(format!("agents/tag-pilot-{m}.ckpt"));
         let config = rili::agents::Agent::read_header(&ckpt).unwrap().config;
-        let base = options(dir.path().to_path_buf()).agent_config;
         let fast = rili::agents::Preset::Fast
-            .apply(base)
+            .apply(base_paper(&dir))
             .with_seed(config.seed);
         assert_eq!(config, fast, "{m}");
+        // The built-in tag study, created without a preset, keeps the paper's.
         let paper = dir.path().join(format!("agents/tag-{m}.ckpt"));
-        if paper.exists() {
-            let config = rili::agents::Agent::read_header(&paper).unwrap().config;
-            assert!(!config.auto_alpha, "the built-in study keeps the paper's");
-        }
+        let config = rili::agents::Agent::read_header(&paper).unwrap().config;
+        assert_eq!(config, base_paper(&dir).with_seed(config.seed), "{m}");
     }
+}
+
+/// The server's base hyper-parameters, which the paper preset leaves as they are.
+fn base_paper(dir: &tempfile::TempDir) -> rili::agents::AgentConfig {
+    options(dir.path().to_path_buf()).agent_config
 }
 
 /// The body of the answer to `req`.

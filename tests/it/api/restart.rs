@@ -128,8 +128,8 @@ async fn a_shutdown_during_pretraining_stops_it_and_saves_nothing() {
     tokio::time::timeout(std::time::Duration::from_secs(120), app.stop())
         .await
         .expect("the shutdown does not wait for pretraining to finish");
-    let stem = rili::db::DataDir::new(dir.path()).agent_stem("blocks", Method::Rili);
-    assert!(!stem.with_extension("ckpt").exists());
+    let ckpt = rili::db::DataDir::new(dir.path()).checkpoint("blocks", Method::Rili);
+    assert!(!ckpt.exists());
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -40,9 +40,7 @@ fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_
         .spawn()
         .unwrap();
     // Let the bots play and the robots learn and checkpoint for a while.
-    let ckpt = rili::db::DataDir::new(dir.path())
-        .agent_stem("tag", rili::agents::Method::Rili)
-        .with_extension("ckpt");
+    let ckpt = rili::db::DataDir::new(dir.path()).checkpoint("tag", rili::agents::Method::Rili);
     let started = Instant::now();
     let mut saved = 0;
     while started.elapsed() < Duration::from_secs(60) {

@@ -72,9 +72,7 @@ fn sigterm_on_a_busy_machine_stops_the_server_promptly_and_keeps_everything() {
         .spawn()
         .unwrap();
     // Play until the RILI robot has learned and saved: past 50 interactions it is behind.
-    let ckpt = rili::db::DataDir::new(dir.path())
-        .agent_stem("tag", Method::Rili)
-        .with_extension("ckpt");
+    let ckpt = rili::db::DataDir::new(dir.path()).checkpoint("tag", Method::Rili);
     let started = Instant::now();
     while Agent::read_header(&ckpt).map_or(true, |h| h.updates == 0) {
         assert!(started.elapsed() < Duration::from_secs(300), "no learning");
@@ -117,9 +115,7 @@ fn sigterm_on_a_busy_machine_stops_the_server_promptly_and_keeps_everything() {
     // Every checkpoint loads, and the server starts again on them.
     let spec = EnvKind::Tag.build(EnvConfig::default()).spec().clone();
     for m in [Method::Rili, Method::Lili] {
-        let path = rili::db::DataDir::new(dir.path())
-            .agent_stem("tag", m)
-            .with_extension("ckpt");
+        let path = rili::db::DataDir::new(dir.path()).checkpoint("tag", m);
         let agent = Agent::load(&path, m, &spec).unwrap();
         assert!(agent.updates() > 0 || m == Method::Lili, "{m}");
     }
