@@ -1,7 +1,7 @@
 //! Pure environments and partner rules: no async, no I/O, no burn; randomness is passed in.
 //!
 //! Every environment follows the conventions of `spec/environments.md`: an interaction is
-//! [`HORIZON`] steps, each step clips the action to its box, moves the ego and scores the new
+//! [`HORIZON`] steps (thirty in Robot with sub-tasks: [`EnvSpec::horizon`]), each step clips the action to its box, moves the ego and scores the new
 //! state; after the last step [`Environment::end_interaction`] may switch the partner's
 //! dynamics (probability `p_switch`), lets the partner pick its next strategy from the ego's
 //! final state, and puts the ego back home.
@@ -63,6 +63,7 @@ pub mod circle_n;
 pub mod circle_ood;
 pub mod driving;
 pub mod robot;
+pub mod robot_subtasks;
 pub mod tag;
 
 use std::fmt;
@@ -113,6 +114,8 @@ pub struct EnvSpec {
     pub state_dim: usize,
     /// Size of the ego's action.
     pub action_dim: usize,
+    /// Steps in one interaction ([`HORIZON`] but for Robot with sub-tasks).
+    pub horizon: usize,
     /// Each action component is clipped to `[-action_bound, action_bound]`.
     pub action_bound: f32,
     /// The ego's home state, where every interaction starts.
@@ -189,6 +192,8 @@ pub enum EnvKind {
     Driving,
     /// A reaching arm (kinematic end-effector) with three goals and four dynamics.
     Robot,
+    /// The reaching arm with eight goals, three sub-tasks of ten steps and four dynamics.
+    RobotSubtasks,
     /// The tag study game with simulated people (Circle rules within the allowed arc).
     Tag,
     /// The block study game with the simulated humans used for pretraining.
@@ -197,12 +202,13 @@ pub enum EnvKind {
 
 impl EnvKind {
     /// All kinds, in the order of the command line help.
-    pub const ALL: [EnvKind; 7] = [
+    pub const ALL: [EnvKind; 8] = [
         EnvKind::Circle,
         EnvKind::CircleN,
         EnvKind::CircleOod,
         EnvKind::Driving,
         EnvKind::Robot,
+        EnvKind::RobotSubtasks,
         EnvKind::Tag,
         EnvKind::Blocks,
     ];
@@ -215,6 +221,7 @@ impl EnvKind {
             EnvKind::CircleOod => "circle-ood",
             EnvKind::Driving => "driving",
             EnvKind::Robot => "robot",
+            EnvKind::RobotSubtasks => "robot-subtasks",
             EnvKind::Tag => "tag",
             EnvKind::Blocks => "blocks",
         }
@@ -228,6 +235,7 @@ impl EnvKind {
             EnvKind::CircleOod => Box::new(circle_ood::CircleOod::new(config)),
             EnvKind::Driving => Box::new(driving::Driving::new(config)),
             EnvKind::Robot => Box::new(robot::Robot::new(config)),
+            EnvKind::RobotSubtasks => Box::new(robot_subtasks::RobotSubtasks::new(config)),
             EnvKind::Tag => Box::new(tag::Tag::new(config)),
             EnvKind::Blocks => Box::new(blocks::Blocks::new(config)),
         }
@@ -262,23 +270,47 @@ pub struct Ego {
     pub t: usize,
     home: Vec<f32>,
     bound: f32,
+    /// Steps in one interaction. Not in the encoded state (whose layout predates it): an
+    /// environment with another horizon sets it again after loading.
+    #[serde(skip, default = "default_horizon")]
+    horizon: usize,
+}
+
+fn default_horizon() -> usize {
+    HORIZON
 }
 
 impl Ego {
-    /// An ego at `home` whose actions are clipped to `[-bound, bound]`.
+    /// An ego at `home` whose actions are clipped to `[-bound, bound]`, for [`HORIZON`] steps.
     pub fn new(home: &[f32], bound: f32) -> Self {
+        Self::with_horizon(home, bound, HORIZON)
+    }
+
+    /// An ego at `home` whose actions are clipped to `[-bound, bound]`, for `horizon` steps.
+    pub fn with_horizon(home: &[f32], bound: f32, horizon: usize) -> Self {
         Self {
             state: home.to_vec(),
             t: 0,
             home: home.to_vec(),
             bound,
+            horizon,
         }
+    }
+
+    /// Steps in one interaction.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Sets the steps in one interaction (after loading a state, which does not hold them).
+    pub fn set_horizon(&mut self, horizon: usize) {
+        self.horizon = horizon;
     }
 
     /// Applies one clipped action; returns true when it was the last step of the interaction.
     pub fn apply(&mut self, action: &[f32]) -> bool {
         assert!(
-            self.t < HORIZON,
+            self.t < self.horizon,
             "step after the last step of an interaction: call end_interaction first"
         );
         assert_eq!(action.len(), self.state.len(), "action has the wrong size");
@@ -286,7 +318,7 @@ impl Ego {
             *s += clip(*a, self.bound);
         }
         self.t += 1;
-        self.t == HORIZON
+        self.t == self.horizon
     }
 
     /// Applies one clipped action and scores the new state with `reward(state, last)`.
@@ -302,7 +334,7 @@ impl Ego {
     /// Checks that the interaction is over, as every boundary requires.
     pub fn assert_finished(&self) {
         assert_eq!(
-            self.t, HORIZON,
+            self.t, self.horizon,
             "end_interaction called before the last step of the interaction"
         );
     }
@@ -351,7 +383,7 @@ pub(crate) mod testing {
     /// Plays one interaction with the same action at every step; returns the total reward.
     pub fn play_constant(env: &mut dyn Environment, action: &[f32]) -> f32 {
         let mut total = 0.0;
-        for _ in 0..HORIZON {
+        for _ in 0..env.spec().horizon {
             total += env.step(action).reward;
         }
         total
@@ -377,7 +409,7 @@ pub(crate) mod testing {
 
     /// Plays the given actions (one per step) and returns the total reward.
     pub fn play(env: &mut dyn Environment, actions: &[Vec<f32>]) -> f32 {
-        assert_eq!(actions.len(), HORIZON);
+        assert_eq!(actions.len(), env.spec().horizon);
         actions.iter().map(|a| env.step(a).reward).sum()
     }
 }

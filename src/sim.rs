@@ -9,7 +9,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agents::{Agent, Interaction, Losses, Method as AgentMethod, Mode};
-use crate::envs::{EnvConfig, EnvKind, Environment, HORIZON, clip};
+use crate::envs::{EnvConfig, EnvKind, Environment, clip};
 use crate::rng::SeededRng;
 
 /// The agent file of a saved run (`rili simulate --save`, an experiment's run directory).
@@ -309,9 +309,9 @@ impl Simulation {
         for _ in 0..n {
             let mut reward = 0.0f64;
             let mut record = Interaction {
-                states: Vec::with_capacity(HORIZON * spec.state_dim),
-                actions: Vec::with_capacity(HORIZON * spec.action_dim),
-                rewards: Vec::with_capacity(HORIZON),
+                states: Vec::with_capacity(spec.horizon * spec.state_dim),
+                actions: Vec::with_capacity(spec.horizon * spec.action_dim),
+                rewards: Vec::with_capacity(spec.horizon),
                 oracle: Vec::new(),
                 next_oracle: Vec::new(),
             };
@@ -319,7 +319,7 @@ impl Simulation {
                 Policy::Agent(agent) => agent.latent(p.history.make_contiguous(), rng),
                 Policy::Zero | Policy::Random => Vec::new(),
             };
-            for _ in 0..HORIZON {
+            for _ in 0..spec.horizon {
                 let oracle = self.env.oracle();
                 record.states.extend_from_slice(self.env.state());
                 match &mut self.policy {

@@ -12,7 +12,7 @@ use super::planner::{Planner, PlannerRep};
 use super::rili::{self, Rili, RiliNets, WindowBatch};
 use super::sac::{Sac, SacLosses, SacSettings, Transitions};
 use super::{AgentConfig, Method};
-use crate::envs::{EnvSpec, HORIZON};
+use crate::envs::EnvSpec;
 
 /// How `act` chooses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -76,7 +76,7 @@ impl Agent {
             Method::Rili => Representation::Rili(Rili::new(
                 RiliNets::new(
                     s,
-                    HORIZON,
+                    spec.horizon,
                     z,
                     config.p_dim,
                     config.rep_hidden,
@@ -86,7 +86,7 @@ impl Agent {
                 config.rep_lr,
             )),
             Method::Lili | Method::Sili => Representation::Lili(Lili::new(
-                LiliNets::new(s, HORIZON, z, config.rep_hidden, &mut rng, &device),
+                LiliNets::new(s, spec.horizon, z, config.rep_hidden, &mut rng, &device),
                 config.rep_lr,
             )),
             Method::Sac | Method::Oracle => Representation::None,
@@ -268,8 +268,9 @@ impl Agent {
     pub fn observe(&mut self, stream: u64, interaction: Interaction) {
         assert_eq!(
             interaction.len(),
-            HORIZON,
-            "interactions have {HORIZON} steps"
+            self.spec.horizon,
+            "interactions have {} steps",
+            self.spec.horizon
         );
         self.memory.push(stream, interaction);
         self.interactions_seen += 1;
@@ -403,7 +404,7 @@ impl Agent {
             } else {
                 &[][..]
             };
-            for step in 0..HORIZON {
+            for step in 0..self.spec.horizon {
                 t.obs
                     .extend_from_slice(&cur.states[step * s..(step + 1) * s]);
                 t.obs.extend_from_slice(lat);
@@ -414,7 +415,7 @@ impl Agent {
                 t.actions
                     .extend_from_slice(&cur.actions[step * a..(step + 1) * a]);
                 let mut r = cur.rewards[step];
-                if step + 1 < HORIZON {
+                if step + 1 < self.spec.horizon {
                     t.next_obs
                         .extend_from_slice(&cur.states[(step + 1) * s..(step + 2) * s]);
                     t.next_obs.extend_from_slice(lat);

@@ -6,7 +6,7 @@
 
 use std::collections::HashMap;
 
-use crate::envs::{EnvConfig, EnvKind, HORIZON};
+use crate::envs::{EnvConfig, EnvKind};
 use crate::rng::SeededRng;
 use rand::Rng;
 
@@ -161,7 +161,7 @@ pub fn fill_memory(agent: &mut super::Agent, kind: EnvKind, n: usize, rng: &mut 
             oracle: Vec::new(),
             next_oracle: Vec::new(),
         };
-        for _ in 0..HORIZON {
+        for _ in 0..spec.horizon {
             let action: Vec<f32> = (0..spec.action_dim)
                 .map(|_| rng.random_range(-spec.action_bound..=spec.action_bound))
                 .collect();

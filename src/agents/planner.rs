@@ -13,7 +13,7 @@ use super::memory::Interaction;
 use super::nets::{matrix, normal_vec, values};
 use super::rili::RiliNets;
 use super::sac::{Actor, PlainActor};
-use crate::envs::{EnvSpec, HORIZON};
+use crate::envs::EnvSpec;
 
 /// The representation networks of a snapshot.
 pub(super) enum PlannerRep {
@@ -168,7 +168,7 @@ impl Planner {
         let mut state = self.spec.home.clone();
         let mut states = state.clone();
         let mut actions = Vec::new();
-        for _ in 0..HORIZON {
+        for _ in 0..self.spec.horizon {
             let a = self.act_plain(&state, &latent, mode, rng);
             state = transition(&state, &a);
             states.extend_from_slice(&state);

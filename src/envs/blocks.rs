@@ -205,6 +205,7 @@ impl Blocks {
                 name: "blocks",
                 state_dim: 2,
                 action_dim: 2,
+                horizon: super::HORIZON,
                 action_bound: ACTION_BOUND,
                 home: HOME.to_vec(),
                 oracle_dim: 2,

@@ -146,6 +146,7 @@ pub fn circle_spec(name: &'static str) -> EnvSpec {
         name,
         state_dim: 2,
         action_dim: 2,
+        horizon: super::HORIZON,
         action_bound: ACTION_BOUND,
         home: HOME.to_vec(),
         oracle_dim: 2,

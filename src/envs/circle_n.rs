@@ -350,7 +350,7 @@ mod cross_environment_tests {
         env.reset(&mut r);
         let (mut rewards, mut measures) = (Vec::new(), Vec::new());
         for _ in 0..200 {
-            for _ in 0..HORIZON {
+            for _ in 0..env.spec().horizon {
                 let a: Vec<f32> = (0..dim).map(|_| actions.random_range(-1.0..=1.0)).collect();
                 rewards.push(env.step(&a).reward);
             }

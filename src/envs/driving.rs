@@ -93,6 +93,7 @@ impl Driving {
                 name: "driving",
                 state_dim: 2,
                 action_dim: 1,
+                horizon: HORIZON,
                 action_bound: ACTION_BOUND,
                 home: HOME.to_vec(),
                 oracle_dim: 1,

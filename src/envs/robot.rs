@@ -86,6 +86,7 @@ impl Robot {
                 name: "robot",
                 state_dim: 3,
                 action_dim: 3,
+                horizon: super::HORIZON,
                 action_bound: ACTION_BOUND,
                 home: HOME.to_vec(),
                 oracle_dim: 3,

@@ -44,6 +44,7 @@ fn env_title(env: &str) -> &str {
         "circle-n" => "Circle-N",
         "driving" => "Driving",
         "robot" => "Robot",
+        "robot-subtasks" => "Robot with sub-tasks",
         other => other,
     }
 }
@@ -185,6 +186,15 @@ pub fn draw(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
                 )?);
             }
         }
+        Experiment::Subtasks => out.extend(learning_figure(
+            dir,
+            report,
+            "robot-subtasks",
+            None,
+            format!("Robot with sub-tasks: learning from scratch, 1% switches ({note})"),
+            "subtasks".into(),
+            false,
+        )?),
         Experiment::Remember => out.extend(remember(dir, report, &note)?),
         Experiment::Ood => out.extend(ood(dir, report, &note)?),
         Experiment::Bound => out.extend(bound(dir, report, &note)?),

@@ -24,6 +24,8 @@ pub enum Experiment {
     Bound,
     /// Every method in Circle with switch probabilities of 1%, 5%, 10% and 20%.
     Rapid,
+    /// Every method learning from scratch in Robot with sub-tasks (the Appendix's harder task).
+    Subtasks,
     /// RILI in Circle with each change of the `fast` preset alone and all together, and LILI,
     /// SAC and Oracle with the paper's settings and with `fast`.
     Fast,
@@ -31,12 +33,13 @@ pub enum Experiment {
 
 impl Experiment {
     /// Every experiment, in the order of `rili experiment list`.
-    pub const ALL: [Experiment; 6] = [
+    pub const ALL: [Experiment; 7] = [
         Self::Coordinate,
         Self::Remember,
         Self::Ood,
         Self::Bound,
         Self::Rapid,
+        Self::Subtasks,
         Self::Fast,
     ];
 
@@ -48,15 +51,17 @@ impl Experiment {
             Self::Ood => "ood",
             Self::Bound => "bound",
             Self::Rapid => "rapid",
+            Self::Subtasks => "subtasks",
             Self::Fast => "fast",
         }
     }
 
     /// Learning interactions per run unless `--interactions` says otherwise: the paper's
-    /// 30,000, and the 4,000 the fast preset is measured at.
+    /// 30,000 (50,000 in its sub-task figure), and the 4,000 the fast preset is measured at.
     pub fn default_interactions(self) -> u64 {
         match self {
             Self::Fast => 4_000,
+            Self::Subtasks => 50_000,
             _ => 30_000,
         }
     }
@@ -73,6 +78,9 @@ impl Experiment {
                 "RILI trained with N Circle-N partners: PAC-Bayes bound against the cost with new partners"
             }
             Self::Rapid => "Circle with partners switching with probability 1%, 5%, 10%, 20%",
+            Self::Subtasks => {
+                "Robot with eight goals and three sub-tasks of ten steps, learning from scratch (1% switches)"
+            }
             Self::Fast => {
                 "RILI in Circle with each change of the fast preset alone and together; LILI, SAC, Oracle with both presets"
             }
@@ -89,7 +97,7 @@ impl Experiment {
             Player::Oracle,
         ];
         match self {
-            Self::Coordinate | Self::Ood | Self::Rapid => ALL,
+            Self::Coordinate | Self::Ood | Self::Rapid | Self::Subtasks => ALL,
             Self::Remember => &[Player::Rili, Player::Sac, Player::Oracle],
             Self::Fast => &[Player::Rili, Player::Lili, Player::Sac, Player::Oracle],
             Self::Bound => &[Player::Rili],
@@ -107,6 +115,7 @@ impl Experiment {
             ],
             Self::Remember | Self::Ood | Self::Bound => &[EnvKind::CircleN],
             Self::Rapid | Self::Fast => &[EnvKind::Circle],
+            Self::Subtasks => &[EnvKind::RobotSubtasks],
         }
     }
 
@@ -120,7 +129,7 @@ impl Experiment {
             config: None,
         };
         match self {
-            Self::Coordinate | Self::Remember | Self::Ood => vec![plain],
+            Self::Coordinate | Self::Remember | Self::Ood | Self::Subtasks => vec![plain],
             Self::Rapid => [0.01, 0.05, 0.10, 0.20]
                 .into_iter()
                 .map(|p: f64| Variant {

@@ -47,7 +47,7 @@ type Case<'a> = (&'a str, &'a [&'a str], usize, usize, &'a [&'a str]);
 #[test]
 fn every_experiment_runs_and_reports_at_a_tiny_size() {
     let root = tempfile::tempdir().unwrap();
-    let cases: [Case; 5] = [
+    let cases: [Case; 6] = [
         (
             "coordinate",
             &["--method", "rili,oracle"],
@@ -68,6 +68,14 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
             4,
             20,
             &["rapid-p01", "rapid-p20"],
+        ),
+        // Thirty-step interactions through every learner that reads them whole.
+        (
+            "subtasks",
+            &["--method", "rili,lili,oracle"],
+            3,
+            5,
+            &["subtasks"],
         ),
     ];
     for (name, filters, selected, planned, figures) in cases {
