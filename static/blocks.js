@@ -1,7 +1,7 @@
 // The blocks game: the participant picks one of five blocks; the robot's arm (starting at
 // (0.5, 0)) reaches for one of the same five blocks at (-1 + 0.5k, 1.0) on its side. Its pick is
 // the block nearest to where the arm ends. World coordinates have y up, in the participant's view.
-import { sendAndPlay } from "./animate.js";
+import { fitCanvas, nextButton, pathSoFar, sendAndPlay, strokePathSoFar } from "./animate.js";
 
 const BLOCKS = [
   { name: "red", color: "#d62728" },
@@ -136,12 +136,11 @@ export function create(root, ctx) {
         choiceLine.textContent = "The robot's arm moves\u2026";
       },
       stopped: () => done,
-      frame: (s) => {
+      show: (s) => {
         shown = s;
         draw();
       },
-      end: (segments) => {
-        shown = segments;
+      end: () => {
         showOutcome();
         draw();
       },
@@ -169,15 +168,7 @@ export function create(root, ctx) {
     if (ex < X0 || ex > X1 || ey < Y0 || ey > Y1) {
       detail.textContent += " Its arm ended off the edge of the table; its pick is the block nearest to where it ended.";
     }
-    const next = document.createElement("button");
-    next.type = "button";
-    next.className = "primary";
-    next.id = "next";
-    next.textContent = "Next";
-    next.addEventListener("click", () => ctx.next(nextState));
-    const actions = document.createElement("div");
-    actions.className = "actions";
-    actions.append(next);
+    const { row: actions, next } = nextButton(ctx, nextState);
     outcome.append(verdict, detail, actions);
     next.focus();
   }
@@ -185,15 +176,7 @@ export function create(root, ctx) {
   // ------------------------------------------------------------ drawing
 
   function resize() {
-    const css = canvas.getBoundingClientRect().width || 480;
-    const ratio = window.devicePixelRatio || 1;
-    const w = Math.round(css * ratio);
-    const h = Math.round((w * (Y1 - Y0)) / (X1 - X0));
-    if (canvas.width !== w || canvas.height !== h) {
-      canvas.width = w;
-      canvas.height = h;
-    }
-    draw();
+    fitCanvas(canvas, 480, (Y1 - Y0) / (X1 - X0), draw);
   }
 
   function draw() {
@@ -242,22 +225,12 @@ export function create(root, ctx) {
     let tip = HOME;
     if (result !== null) {
       const path = result.path;
-      const whole = Math.floor(shown);
-      const frac = shown - whole;
-      tip = path[whole];
-      if (whole < path.length - 1) {
-        const a = path[whole];
-        const b = path[whole + 1];
-        tip = [a[0] + (b[0] - a[0]) * frac, a[1] + (b[1] - a[1]) * frac];
-      }
+      const drawn = pathSoFar(path, shown);
+      tip = drawn.tip;
       g.strokeStyle = ctx.robotColor;
       g.lineWidth = 2 * unit;
       g.setLineDash([4 * unit, 4 * unit]);
-      g.beginPath();
-      g.moveTo(...px(path[0]));
-      for (let i = 1; i <= whole; i++) g.lineTo(...px(path[i]));
-      g.lineTo(...px(tip));
-      g.stroke();
+      strokePathSoFar(g, path, drawn.whole, tip, px);
       g.setLineDash([]);
     }
     const [bx, by] = px(BASE);

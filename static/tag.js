@@ -1,6 +1,6 @@
 // The tag game: the participant hides on the unit circle, the robot (starting at (0, 0.5)) tries
 // to reach them in 10 moves. World coordinates have y up; the canvas maps them to pixels.
-import { sendAndPlay } from "./animate.js";
+import { fitCanvas, nextButton, pathSoFar, sendAndPlay, strokePathSoFar } from "./animate.js";
 
 const EXTENT = 1.35; // half the width of the drawn square, in world units (grows to fit a path)
 const HOME = [0, 0.5]; // the robot's start
@@ -172,15 +172,11 @@ export function create(root, ctx) {
         hint.textContent = "The robot moves\u2026";
       },
       stopped: () => done,
-      frame: (s) => {
+      show: (s) => {
         shown = s;
         draw();
       },
-      end: (segments) => {
-        shown = segments;
-        draw();
-        showOutcome();
-      },
+      end: showOutcome,
     });
   }
 
@@ -197,15 +193,7 @@ export function create(root, ctx) {
     verdict.className = "verdict " + (result.caught ? "caught" : "free");
     verdict.id = "verdict";
     verdict.textContent = result.caught ? "Caught!" : "Not caught";
-    const next = document.createElement("button");
-    next.type = "button";
-    next.className = "primary";
-    next.id = "next";
-    next.textContent = "Next";
-    next.addEventListener("click", () => ctx.next(nextState));
-    const row = document.createElement("div");
-    row.className = "actions";
-    row.append(next);
+    const { row, next } = nextButton(ctx, nextState);
     outcome.append(distance, verdict, row);
     next.focus();
   }
@@ -213,14 +201,7 @@ export function create(root, ctx) {
   // ------------------------------------------------------------ drawing
 
   function resize() {
-    const css = canvas.getBoundingClientRect().width || 420;
-    const ratio = window.devicePixelRatio || 1;
-    const px = Math.round(css * ratio);
-    if (canvas.width !== px) {
-      canvas.width = px;
-      canvas.height = px;
-    }
-    draw();
+    fitCanvas(canvas, 420, 1, draw);
   }
 
   function draw() {
@@ -274,14 +255,7 @@ export function create(root, ctx) {
 
     // After the choice: the robot's path so far, its catch zone at the end, and the person.
     const path = result.path;
-    const whole = Math.floor(shown);
-    const frac = shown - whole;
-    let tip = path[whole];
-    if (whole < path.length - 1) {
-      const a = path[whole];
-      const b = path[whole + 1];
-      tip = [a[0] + (b[0] - a[0]) * frac, a[1] + (b[1] - a[1]) * frac];
-    }
+    const { whole, tip } = pathSoFar(path, shown);
     const hidden = result.person || [Math.cos(result.theta), Math.sin(result.theta)];
     person(g, px(hidden), unit, "solid");
     label(g, px([hidden[0] * 1.17, hidden[1] * 1.17]), "you", unit, PERSON);
@@ -289,11 +263,7 @@ export function create(root, ctx) {
     g.strokeStyle = robotColor;
     g.lineWidth = 3 * unit;
     g.lineJoin = "round";
-    g.beginPath();
-    g.moveTo(...px(path[0]));
-    for (let i = 1; i <= whole; i++) g.lineTo(...px(path[i]));
-    g.lineTo(...px(tip));
-    g.stroke();
+    strokePathSoFar(g, path, whole, tip, px);
     g.fillStyle = robotColor;
     for (let i = 0; i <= whole; i++) {
       const [x, y] = px(path[i]);
