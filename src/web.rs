@@ -16,10 +16,22 @@ use axum::extract::DefaultBodyLimit;
 use axum::http::StatusCode;
 use axum::routing::{get, post};
 use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::classify::ServerErrorsFailureClass;
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
 use crate::participation::Participation;
+
+/// Logs a failed response: an error, but for a 503 (a busy server shedding a request, which the
+/// client sends again), which is only counted at debug level.
+fn log_failure(class: ServerErrorsFailureClass, latency: Duration, _span: &tracing::Span) {
+    match class {
+        ServerErrorsFailureClass::StatusCode(StatusCode::SERVICE_UNAVAILABLE) => {
+            tracing::debug!(?latency, "request shed: 503 Service Unavailable");
+        }
+        other => tracing::error!(classification = %other, ?latency, "response failed"),
+    }
+}
 
 /// The largest request body accepted (the API's bodies are tiny).
 pub const BODY_LIMIT: usize = 16 * 1024;
@@ -119,7 +131,7 @@ pub fn app(state: AppState) -> Router {
         .route("/admin/analysis/{study}", get(dashboard::show_analysis))
         .fallback(api::not_found)
         .layer((
-            TraceLayer::new_for_http(),
+            TraceLayer::new_for_http().on_failure(log_failure),
             (
                 security_header(0),
                 security_header(1),

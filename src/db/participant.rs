@@ -162,29 +162,41 @@ pub async fn touch(db: impl SqliteExecutor<'_>, id: i64, now_ms: i64) -> sqlx::R
     Ok(())
 }
 
-/// Per order, how many participants of the study finished and how many started block 1
-/// without finishing: `([AB, BA] finished, [AB, BA] unfinished)`.
+/// How long a participant who has not finished may go without being seen or planned for
+/// before the counterbalancing stops counting them as still playing: fifteen minutes.
+pub const PLAYING_WITHIN_MS: i64 = 15 * 60_000;
+
+/// Per order, how many participants of the study finished and how many started block 1, have
+/// not finished, and were active in the last [`PLAYING_WITHIN_MS`] before `now_ms` (seen, or
+/// given a plan, which every choice is): `([AB, BA] finished, [AB, BA] playing)`. A dropout
+/// stops counting once idle that long.
 pub async fn arm_counts(
     db: &mut SqliteConnection,
     study_id: i64,
+    now_ms: i64,
 ) -> sqlx::Result<([u64; 2], [u64; 2])> {
+    // The latest plan of a participant is the last row of the plan table's key for them.
     let rows: Vec<(Arm, bool, i64)> = sqlx::query_as(
-        "select arm, phase = 'done', count(*) from participant where study_id = ? and arm is not null \
+        "select arm, phase = 'done', count(*) from participant p \
+         where study_id = ?1 and arm is not null and (phase = 'done' or max(last_seen_ms, \
+         coalesce((select created_ms from plan where participant_id = p.id \
+         order by block desc, idx desc limit 1), 0)) >= ?2) \
          group by arm, phase = 'done'",
     )
     .bind(study_id)
+    .bind(now_ms - PLAYING_WITHIN_MS)
     .fetch_all(db)
     .await?;
-    let (mut finished, mut unfinished) = ([0u64; 2], [0u64; 2]);
+    let (mut finished, mut playing) = ([0u64; 2], [0u64; 2]);
     for (arm, done, n) in rows {
         let i = usize::from(arm == Arm::BA);
         if done {
             finished[i] += n as u64;
         } else {
-            unfinished[i] += n as u64;
+            playing[i] += n as u64;
         }
     }
-    Ok((finished, unfinished))
+    Ok((finished, playing))
 }
 
 /// Sets the order of a participant who has none yet.

@@ -151,10 +151,15 @@ impl Arm {
     }
 
     /// The order to give the next participant who starts block 1, so that the two orders stay
-    /// balanced among those who finish: the order with fewer finished participants; on a tie,
-    /// the one with fewer started but unfinished (those still playing may yet finish); then AB.
-    pub fn next(finished: [u64; 2], unfinished: [u64; 2]) -> Arm {
-        let key = |i: usize| (finished[i], unfinished[i], i);
+    /// balanced among those who finish: the order with fewer participants finished or still
+    /// playing (those will mostly finish too); on a tie, the one with fewer finished; then AB.
+    ///
+    /// Counting only the finished would send every newcomer to the order behind until its
+    /// finishers catch up, which, with many people playing at once, overshoots by about as
+    /// many as are playing (the database's `arm_counts` says who counts as still playing;
+    /// docs/study.md has the measurement).
+    pub fn next(finished: [u64; 2], playing: [u64; 2]) -> Arm {
+        let key = |i: usize| (finished[i] + playing[i], finished[i], i);
         if key(0) <= key(1) { Arm::AB } else { Arm::BA }
     }
 }
@@ -205,13 +210,16 @@ mod tests {
     }
 
     #[test]
-    fn the_next_order_balances_finished_participants_first() {
+    fn the_next_order_balances_those_finished_or_still_playing() {
         assert_eq!(Arm::next([0, 0], [0, 0]), Arm::AB);
         assert_eq!(Arm::next([3, 2], [0, 0]), Arm::BA);
-        assert_eq!(Arm::next([2, 3], [5, 0]), Arm::AB);
-        // A tie among finishers: the order fewer people are still playing.
+        // Five still playing AB will mostly finish: BA, although it has more finishers now.
+        assert_eq!(Arm::next([2, 3], [5, 0]), Arm::BA);
         assert_eq!(Arm::next([2, 2], [0, 1]), Arm::AB);
         assert_eq!(Arm::next([2, 2], [1, 0]), Arm::BA);
+        // A tie of finished and playing together: the order with fewer finished.
+        assert_eq!(Arm::next([3, 2], [1, 2]), Arm::BA);
+        assert_eq!(Arm::next([2, 3], [2, 1]), Arm::AB);
     }
 
     #[test]

@@ -194,6 +194,37 @@ async fn steps_out_of_order_get_409() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_move_sent_again_before_the_next_choice_answers_the_same_state_and_409_after_it() {
+    let app = TestApp::spawn().await;
+    let (p, _) = app.enter("tag", json!({})).await;
+    let moves = [
+        ("consent", json!({"agree": true}), "instructions"),
+        ("continue", json!({}), "practice"),
+        ("practice/skip", json!({}), "block1"),
+    ];
+    let mut last = serde_json::Value::Null;
+    for (call, body, phase) in moves {
+        let (s, first) = app.call(&p, call, body.clone()).await;
+        assert_eq!((s, first["phase"].as_str()), (200, Some(phase)), "{first}");
+        let (s, again) = app.call(&p, call, body).await;
+        assert_eq!(s, 200, "{call} sent again: {again}");
+        assert_eq!(again, first, "{call} sent again answers the same state");
+        last = again;
+    }
+    // Once a choice is made in block 1, the skip that led there is out of turn again.
+    let choice = TestApp::choice_for(&last, 1.0);
+    let (s, v) = app.call(&p, "choices", choice).await;
+    assert_eq!(s, 200, "{v}");
+    let before = snapshot(&app).await;
+    let (s, v) = app.call(&p, "practice/skip", json!({})).await;
+    assert_eq!(s, 409, "{v}");
+    assert!(message(&v).contains("phase block1"), "{v}");
+    let (s, _) = app.call(&p, "consent", json!({"agree": true})).await;
+    assert_eq!(s, 409, "consent long after it was given");
+    assert_eq!(snapshot(&app).await, before);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn declining_consent_ends_with_its_own_code() {
     let app = TestApp::spawn().await;
     let (p, _) = app.enter("tag", json!({})).await;

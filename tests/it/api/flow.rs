@@ -176,9 +176,20 @@ async fn counterbalancing_stays_balanced_over_20_finishers_with_dropouts() {
         let (p, _) = app.enter("tag", json!({"bot": true})).await;
         let state = app.start_playing(&p).await;
         if i % 4 == 1 {
-            // A dropout: plays one interaction of block 1 and never returns.
+            // A dropout: plays one interaction of block 1 and never returns; the next
+            // participant arrives after more than the idle limit.
             app.call(&p, "choices", TestApp::choice_for(&state, 1.0))
                 .await;
+            let ago = rili::db::participant::PLAYING_WITHIN_MS + 60_000;
+            let id = format!("(select id from participant where code = '{}')", p.code);
+            app.execute(&format!(
+                "update participant set last_seen_ms = last_seen_ms - {ago} where id = {id}"
+            ))
+            .await;
+            app.execute(&format!(
+                "update plan set created_ms = created_ms - {ago} where participant_id = {id}"
+            ))
+            .await;
             continue;
         }
         app.play_block(&p, state, 1.0).await;
@@ -193,6 +204,28 @@ async fn counterbalancing_stays_balanced_over_20_finishers_with_dropouts() {
         .await;
     assert_eq!(ab + ba, 20);
     assert_eq!((ab, ba), (10, 10));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn newcomers_are_balanced_by_those_finished_or_still_playing() {
+    let app = TestApp::spawn().await;
+    let (first, _) = app.enter("tag", json!({"bot": true})).await;
+    let state = app.start_playing(&first).await;
+    app.play_block(&first, state, 1.0).await;
+    let (_, state) = app.call(&first, "continue", json!({})).await;
+    assert_eq!(app.play_block(&first, state, 1.0).await["phase"], "done");
+    // One AB finished; three arrive while the others still play: BA, then BA (AB and BA tie
+    // at one each, BA has fewer finished), then AB (two BA playing against one AB finished).
+    // Counting only the finished would have given all three BA.
+    for _ in 0..3 {
+        let (p, _) = app.enter("tag", json!({"bot": true})).await;
+        app.start_playing(&p).await;
+    }
+    let arm = |a: &str| format!("select count(*) from participant where arm = '{a}'");
+    assert_eq!(
+        (app.count(&arm("AB")).await, app.count(&arm("BA")).await),
+        (2, 2)
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -185,6 +185,19 @@ impl TestApp {
         state
     }
 
+    /// Runs one statement on the SQLite file beside the server (to make what a test needs
+    /// happen, such as time passing).
+    pub async fn execute(&self, sql: &str) {
+        let pool = rili::db::connect(&rili::db::DataDir::new(&self.data_dir).database())
+            .await
+            .unwrap();
+        sqlx::query(sqlx::AssertSqlSafe(sql.to_string()))
+            .execute(&pool)
+            .await
+            .unwrap();
+        pool.close().await;
+    }
+
     /// Rows of a table, straight from the SQLite file.
     pub async fn count(&self, sql: &str) -> i64 {
         let pool = rili::db::connect(&rili::db::DataDir::new(&self.data_dir).database())

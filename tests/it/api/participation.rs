@@ -130,8 +130,11 @@ async fn each_refusal_of_the_flow_is_its_own_error_and_stores_nothing() {
     let err = flow::proceed(&f, &p).await;
     assert!(matches!(err, Err(FlowError::OutOfTurn(_))), "{err:?}");
     let p = flow::consent(&f, &p, true).await.unwrap();
-    // Consenting twice: OutOfTurn.
-    let err = flow::consent(&f, &p, true).await;
+    // Consenting again with the same answer (a retry): the same participant; with the other
+    // answer: OutOfTurn.
+    let again = flow::consent(&f, &p, true).await.unwrap();
+    assert_eq!(again.phase, p.phase);
+    let err = flow::consent(&f, &p, false).await;
     assert!(matches!(err, Err(FlowError::OutOfTurn(_))), "{err:?}");
     let p = flow::proceed(&f, &p).await.unwrap();
     let v = ready(&f, &p).await;
