@@ -57,6 +57,37 @@ macro_rules! chase_env {
     };
 }
 
+/// Defines a partner's dynamics as an enum in the paper's order, with `ALL`, `random` (one drawn
+/// uniformly) and `id` (the index reported as the partner).
+macro_rules! partner_dynamics {
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident { $($(#[$vmeta:meta])* $v:ident,)+ }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+        pub enum $name {
+            $($(#[$vmeta])* $v,)+
+        }
+
+        impl $name {
+            /// All of them, in the paper's order.
+            pub const ALL: [$name; [$(stringify!($v)),+].len()] = [$(Self::$v),+];
+
+            /// Draws one uniformly.
+            pub fn random(rng: &mut crate::rng::SeededRng) -> Self {
+                use rand::Rng;
+                Self::ALL[rng.random_range(0..Self::ALL.len())]
+            }
+
+            /// The id reported as the partner: its place in [`Self::ALL`], from 0.
+            pub fn id(self) -> u64 {
+                self as u64
+            }
+        }
+    };
+}
+
 pub mod blocks;
 pub mod circle;
 pub mod circle_n;

@@ -39,33 +39,21 @@ pub fn reward(p: &[f32], theta: f32, scale: f32) -> f32 {
     -scale * distance(p, &point(theta))
 }
 
-/// The four dynamics of the Circle partner (θ grows counter-clockwise).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum CircleDynamics {
-    /// Outside: θ += π/10; inside: θ −= π/10.
-    One,
-    /// Outside: θ −= π/8; inside: θ unchanged.
-    Two,
-    /// θ += π/4 whatever the ego did.
-    Three,
-    /// θ −= π/2 whatever the ego did.
-    Four,
+partner_dynamics! {
+    /// The four dynamics of the Circle partner (θ grows counter-clockwise).
+    pub enum CircleDynamics {
+        /// Outside: θ += π/10; inside: θ −= π/10.
+        One,
+        /// Outside: θ −= π/8; inside: θ unchanged.
+        Two,
+        /// θ += π/4 whatever the ego did.
+        Three,
+        /// θ −= π/2 whatever the ego did.
+        Four,
+    }
 }
 
 impl CircleDynamics {
-    /// All four, in the paper's order.
-    pub const ALL: [CircleDynamics; 4] = [Self::One, Self::Two, Self::Three, Self::Four];
-
-    /// Draws one uniformly.
-    pub fn random(rng: &mut SeededRng) -> Self {
-        Self::ALL[rng.random_range(0..Self::ALL.len())]
-    }
-
-    /// The id reported as the partner (0 to 3).
-    pub fn id(self) -> u64 {
-        self as u64
-    }
-
     /// The next hiding angle, given the ego's final position of the interaction.
     pub fn next_theta(self, theta: f32, ego_final: &[f32]) -> f32 {
         let out = outside(ego_final);

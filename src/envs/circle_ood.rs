@@ -8,33 +8,21 @@ use rand::Rng;
 use super::circle::{Chase, HOME, angle_of, circle_spec, point, wrap};
 use super::{EnvConfig, EnvSpec, Environment, Outcome, Step, chance, distance};
 
-/// The four out-of-distribution rules; φ is the angle of the ego's final position.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum OodRule {
-    /// If the ego ended closer to the partner than it started, θ += π/3; otherwise unchanged.
-    New1,
-    /// θ drawn uniformly in the quadrant opposite the ego: `[φ + 3π/4, φ + 5π/4]`.
-    New2,
-    /// θ = φ + π, the point opposite the ego.
-    New3,
-    /// If the ego ended at x > 0, θ = π; otherwise θ = 0.
-    New4,
+partner_dynamics! {
+    /// The four out-of-distribution rules; φ is the angle of the ego's final position.
+    pub enum OodRule {
+        /// If the ego ended closer to the partner than it started, θ += π/3; otherwise unchanged.
+        New1,
+        /// θ drawn uniformly in the quadrant opposite the ego: `[φ + 3π/4, φ + 5π/4]`.
+        New2,
+        /// θ = φ + π, the point opposite the ego.
+        New3,
+        /// If the ego ended at x > 0, θ = π; otherwise θ = 0.
+        New4,
+    }
 }
 
 impl OodRule {
-    /// All four, in the paper's order.
-    pub const ALL: [OodRule; 4] = [Self::New1, Self::New2, Self::New3, Self::New4];
-
-    /// Draws one uniformly.
-    pub fn random(rng: &mut SeededRng) -> Self {
-        Self::ALL[rng.random_range(0..Self::ALL.len())]
-    }
-
-    /// The id reported as the partner (0 to 3).
-    pub fn id(self) -> u64 {
-        self as u64
-    }
-
     /// The next hiding angle, given the ego's final position of the interaction.
     ///
     /// Only [`OodRule::New2`] draws from `rng`.

@@ -27,36 +27,23 @@ pub fn nearest_lane(x: f32) -> usize {
     best
 }
 
-/// The five dynamics of the other car, in the paper's order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum DrivingDynamics {
-    /// Before the next interaction, merges to the ego's final lateral position.
-    One,
-    /// After the ego's 6th move: x > 0 gives x_o = 0.5, otherwise x_o = x (blocks the ego).
-    Two,
-    /// After the ego's 6th move: x < 0 gives x_o = −0.5, otherwise x_o = x.
-    Three,
-    /// Cycles one lane left each interaction.
-    Four,
-    /// Cycles one lane right each interaction.
-    Five,
+partner_dynamics! {
+    /// The five dynamics of the other car, in the paper's order.
+    pub enum DrivingDynamics {
+        /// Before the next interaction, merges to the ego's final lateral position.
+        One,
+        /// After the ego's 6th move: x > 0 gives x_o = 0.5, otherwise x_o = x (blocks the ego).
+        Two,
+        /// After the ego's 6th move: x < 0 gives x_o = −0.5, otherwise x_o = x.
+        Three,
+        /// Cycles one lane left each interaction.
+        Four,
+        /// Cycles one lane right each interaction.
+        Five,
+    }
 }
 
 impl DrivingDynamics {
-    /// All five, in the paper's order.
-    pub const ALL: [DrivingDynamics; 5] =
-        [Self::One, Self::Two, Self::Three, Self::Four, Self::Five];
-
-    /// Draws one uniformly.
-    pub fn random(rng: &mut SeededRng) -> Self {
-        Self::ALL[rng.random_range(0..Self::ALL.len())]
-    }
-
-    /// The id reported as the partner (0 to 4).
-    pub fn id(self) -> u64 {
-        self as u64
-    }
-
     /// Where the other car moves during the interaction, seeing the ego at lateral `x`
     /// after its 6th move; `None` for dynamics that only move between interactions.
     pub fn react(self, x: f32) -> Option<f32> {

@@ -15,33 +15,21 @@ pub const ACTION_BOUND: f32 = 0.1;
 /// The three goals g0, g1, g2 on the table.
 pub const GOALS: [[f32; 3]; 3] = [[0.6, 0.3, 0.0], [0.8, 0.0, 0.0], [0.6, -0.3, 0.0]];
 
-/// The four dynamics of the partner (goal indices are taken mod 3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum RobotDynamics {
-    /// If the final y is below the goal's y, c += 1, else c −= 1 (moves away from the robot).
-    One,
-    /// If the final y is below the goal's y, c stays, else c += 1.
-    Two,
-    /// c += 1 whatever the robot did.
-    Three,
-    /// c −= 1 whatever the robot did.
-    Four,
+partner_dynamics! {
+    /// The four dynamics of the partner (goal indices are taken mod 3).
+    pub enum RobotDynamics {
+        /// If the final y is below the goal's y, c += 1, else c −= 1 (moves away from the robot).
+        One,
+        /// If the final y is below the goal's y, c stays, else c += 1.
+        Two,
+        /// c += 1 whatever the robot did.
+        Three,
+        /// c −= 1 whatever the robot did.
+        Four,
+    }
 }
 
 impl RobotDynamics {
-    /// All four, in the paper's order.
-    pub const ALL: [RobotDynamics; 4] = [Self::One, Self::Two, Self::Three, Self::Four];
-
-    /// Draws one uniformly.
-    pub fn random(rng: &mut SeededRng) -> Self {
-        Self::ALL[rng.random_range(0..Self::ALL.len())]
-    }
-
-    /// The id reported as the partner (0 to 3).
-    pub fn id(self) -> u64 {
-        self as u64
-    }
-
     /// The goal that earns the end bonus under these dynamics (the easiest for the arm).
     pub fn bonus_goal(self) -> usize {
         match self {

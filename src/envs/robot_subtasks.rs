@@ -52,35 +52,23 @@ pub fn opposite(p: &[f32]) -> usize {
     ((phi / (PI / 4.0)).round() as isize).rem_euclid(GOALS as isize) as usize
 }
 
-/// The four dynamics of the partner.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum SubtaskDynamics {
-    /// A new sequence away from the robot: it starts at the goal opposite the robot's final
-    /// position.
-    One,
-    /// The same sequence while the robot ends to the left of its third goal (a lower y, as in
-    /// Robot's dynamics 2); otherwise as [`SubtaskDynamics::One`].
-    Two,
-    /// Every goal of the sequence one place counter-clockwise (c += 1).
-    Three,
-    /// Every goal of the sequence one place clockwise (c −= 1).
-    Four,
+partner_dynamics! {
+    /// The four dynamics of the partner.
+    pub enum SubtaskDynamics {
+        /// A new sequence away from the robot: it starts at the goal opposite the robot's final
+        /// position.
+        One,
+        /// The same sequence while the robot ends to the left of its third goal (a lower y, as in
+        /// Robot's dynamics 2); otherwise as [`SubtaskDynamics::One`].
+        Two,
+        /// Every goal of the sequence one place counter-clockwise (c += 1).
+        Three,
+        /// Every goal of the sequence one place clockwise (c −= 1).
+        Four,
+    }
 }
 
 impl SubtaskDynamics {
-    /// All four, in the paper's order.
-    pub const ALL: [SubtaskDynamics; 4] = [Self::One, Self::Two, Self::Three, Self::Four];
-
-    /// Draws one uniformly.
-    pub fn random(rng: &mut SeededRng) -> Self {
-        Self::ALL[rng.random_range(0..Self::ALL.len())]
-    }
-
-    /// The id reported as the partner (0 to 3).
-    pub fn id(self) -> u64 {
-        self as u64
-    }
-
     /// The next first goal, given the current one and the end-effector's final position.
     pub fn next_start(self, c: usize, ee: &[f32]) -> usize {
         let third = goal(sequence(c)[SUBTASKS - 1]);
