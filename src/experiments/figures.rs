@@ -232,7 +232,13 @@ fn fast(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Vec<String>> 
     }
     let mut out = Vec::new();
     let mut ablation = LineChart {
-        title: format!("RILI in Circle, each change alone and together ({note})"),
+        // One curve a variant, without bands: the variants need not have the same seeds yet.
+        title: format!(
+            "RILI in Circle, each change alone and together ({})",
+            seeds_note(report)
+                .replace("mean of ", "mean of up to ")
+                .replace(" ± standard error", "")
+        ),
         x_label: format!("interaction (mean of each {WINDOW})"),
         y_label: "reward per interaction".into(),
         ..LineChart::default()
