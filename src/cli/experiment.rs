@@ -165,9 +165,10 @@ fn list(opts: ListOpts) -> anyhow::Result<()> {
         None => {
             let sizes = opts.sizes.sizes(Experiment::Coordinate);
             println!(
-                "Sizes: {} seeds, {} interactions per run (fast: {}), {} per phase after learning.\n",
+                "Sizes: {} seeds, {} interactions per run (subtasks: {}, fast: {}), {} per phase after learning.\n",
                 sizes.seeds,
                 sizes.interactions,
+                opts.sizes.sizes(Experiment::Subtasks).interactions,
                 opts.sizes.sizes(Experiment::Fast).interactions,
                 sizes.eval_interactions
             );

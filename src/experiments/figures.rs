@@ -88,6 +88,12 @@ fn series(label: String, color: RGBColor, points: Vec<(f64, f64, f64)>) -> Serie
 
 /// The seeds the figures average: those of the finished runs, out of the plan's.
 fn seeds_note(report: &Report) -> String {
+    seeds_text(report, true)
+}
+
+/// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
+/// error (a figure without bands may mix variants with fewer seeds: "up to").
+fn seeds_text(report: &Report, bands: bool) -> String {
     let finished: std::collections::BTreeSet<u64> = report.runs.iter().map(|r| r.seed).collect();
     let (seeds, planned) = (finished.len(), report.plan.sizes.seeds);
     let of = if (seeds as u64) < planned {
@@ -95,10 +101,10 @@ fn seeds_note(report: &Report) -> String {
     } else {
         String::new()
     };
-    if seeds == 1 {
-        format!("1 seed{of}")
-    } else {
-        format!("mean of {seeds} seeds{of} ± standard error")
+    match (seeds, bands) {
+        (1, _) => format!("1 seed{of}"),
+        (_, true) => format!("mean of {seeds} seeds{of} ± standard error"),
+        (_, false) => format!("mean of up to {seeds} seeds{of}"),
     }
 }
 
@@ -232,12 +238,9 @@ fn fast(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Vec<String>> 
     }
     let mut out = Vec::new();
     let mut ablation = LineChart {
-        // One curve a variant, without bands: the variants need not have the same seeds yet.
         title: format!(
             "RILI in Circle, each change alone and together ({})",
-            seeds_note(report)
-                .replace("mean of ", "mean of up to ")
-                .replace(" ± standard error", "")
+            seeds_text(report, false)
         ),
         x_label: format!("interaction (mean of each {WINDOW})"),
         y_label: "reward per interaction".into(),

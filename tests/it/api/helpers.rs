@@ -185,12 +185,17 @@ impl TestApp {
         state
     }
 
+    /// A connection pool of its own on the server's SQLite file.
+    async fn database(&self) -> sqlx::SqlitePool {
+        rili::db::connect(&rili::db::DataDir::new(&self.data_dir).database())
+            .await
+            .unwrap()
+    }
+
     /// Runs one statement on the SQLite file beside the server (to make what a test needs
     /// happen, such as time passing).
     pub async fn execute(&self, sql: &str) {
-        let pool = rili::db::connect(&rili::db::DataDir::new(&self.data_dir).database())
-            .await
-            .unwrap();
+        let pool = self.database().await;
         sqlx::query(sqlx::AssertSqlSafe(sql.to_string()))
             .execute(&pool)
             .await
@@ -200,9 +205,7 @@ impl TestApp {
 
     /// Rows of a table, straight from the SQLite file.
     pub async fn count(&self, sql: &str) -> i64 {
-        let pool = rili::db::connect(&rili::db::DataDir::new(&self.data_dir).database())
-            .await
-            .unwrap();
+        let pool = self.database().await;
         let n: i64 = sqlx::query_scalar(sqlx::AssertSqlSafe(sql.to_string()))
             .fetch_one(&pool)
             .await
