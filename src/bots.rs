@@ -155,12 +155,16 @@ pub async fn run(config: &BotConfig) -> anyhow::Result<(Vec<BotOutcome>, Timings
     ));
     let mut tasks = Vec::new();
     for i in 0..config.participants {
-        let (client, config, limit) = (client.clone(), config.clone(), limit.clone());
+        // Taken here, not in the task: the bots enter in the order of their numbers (spawned
+        // tasks may start in any order), so that one bot at a time repeats with its seed.
+        let permit = limit
+            .clone()
+            .acquire_owned()
+            .await
+            .expect("the semaphore is never closed");
+        let (client, config) = (client.clone(), config.clone());
         tasks.push(tokio::spawn(async move {
-            let _permit = limit
-                .acquire_owned()
-                .await
-                .expect("the semaphore is never closed");
+            let _permit = permit;
             let mut outcome = BotOutcome::default();
             if let Err(e) = play(&client, &config, i, &mut outcome).await {
                 outcome.error = Some(format!("{e:#}"));

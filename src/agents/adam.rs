@@ -8,8 +8,8 @@
 //! [`AdamState`], so a checkpoint stores the same record as before and older checkpoints load
 //! unchanged.
 //!
-//! (Session 4 tried the same loop through `into_data`/`from_data`, whose seven copies made the
-//! step slower than burn's; here only the parameter is copied, as burn's step copies it too.)
+//! (The same loop through `into_data`/`from_data` is slower than burn's step: seven copies;
+//! here only the parameter is copied, as burn's step copies it too.)
 
 // burn 0.22 marks its ndarray backend deprecated; the design asks for it (see nets::cpu_device).
 #![cfg_attr(not(feature = "flex"), allow(deprecated))]

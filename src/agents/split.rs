@@ -75,9 +75,9 @@ pub(super) fn on_two_threads<T: Send>(f: impl Fn(usize) -> T + Sync) -> [T; 2] {
 /// Agents updating with two threads at once in one process share it: their second halves
 /// take turns (the study server's robots update with one thread each).
 ///
-/// Before it, each split step spawned a thread of its own, four a SAC update: 0.8–1.2 ms of
-/// system time per update against 0.4 with this thread (`rili bench update --method sac
-/// --threads 2`, 600 updates, session 9).
+/// A thread spawned per split step (four a SAC update) costs 0.8–1.2 ms of system time per
+/// update against 0.4 with this thread (`rili bench update --method sac
+/// --threads 2`, 600 updates).
 fn helper() -> &'static rayon::ThreadPool {
     static HELPER: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
     HELPER.get_or_init(|| {

@@ -135,5 +135,11 @@ fn a_dry_run_in_lockstep_repeats_exactly_with_its_seed() {
         "the robots planned after learning"
     );
     assert_eq!(a.len(), 1 + 2 * 2 * 30);
-    assert_eq!(a, b, "the same seed plays the same study");
+    let first = a.iter().zip(b).position(|(x, y)| x != y);
+    assert_eq!(
+        first,
+        None,
+        "the same seed plays the same study; first different row: {:?}",
+        first.map(|i| (&a[0], &a[i], &b[i]))
+    );
 }
