@@ -59,6 +59,13 @@ impl Method {
             Self::Oracle => "oracle",
         }
     }
+
+    /// True for the methods that learn a partner model (RILI, LILI, SILI); SAC and the Oracle
+    /// learn none, and the hyper-parameters of [`AgentConfig::REPRESENTATION_KEYS`] change
+    /// nothing they do.
+    pub fn has_representation(self) -> bool {
+        matches!(self, Self::Rili | Self::Lili | Self::Sili)
+    }
 }
 
 impl fmt::Display for Method {

@@ -49,12 +49,9 @@ impl Preset {
     pub fn apply(self, base: AgentConfig) -> AgentConfig {
         match self {
             Self::Paper => base,
-            // The scalings and learned α of docs/fast.md; the fast experiment's ablation is
-            // what decides them.
-            Self::Fast => base
-                .with_rep_reward_scale(0.01)
-                .with_sac_reward_scale(0.01)
-                .with_auto_alpha(true),
+            // The one change of the fast experiment's ablation that learns faster on every
+            // seed (docs/fast.md).
+            Self::Fast => base.with_rep_reward_scale(0.01),
         }
     }
 
@@ -68,6 +65,17 @@ impl Preset {
 }
 
 impl AgentConfig {
+    /// The keys only a partner model reads (see [`super::Method::has_representation`]).
+    pub const REPRESENTATION_KEYS: [&'static str; 7] = [
+        "z_dim",
+        "p_dim",
+        "rep_hidden",
+        "rep_lr",
+        "rep_reward_scale",
+        "sili_beta",
+        "sili_scale",
+    ];
+
     /// This configuration with the keys of `overrides` replaced; a key `AgentConfig` does not
     /// have is an error naming it (rather than a silent typo).
     pub fn with_overrides(
@@ -155,13 +163,18 @@ mod tests {
             changed,
             fast_keys(&AgentConfig::new(), &Preset::Fast.config())
         );
-        assert_eq!(
-            changed,
-            ["auto_alpha", "rep_reward_scale", "sac_reward_scale"]
-        );
+        assert_eq!(changed, ["rep_reward_scale"]);
         assert_eq!(Preset::parse("fast"), Ok(Preset::Fast));
         let err = Preset::parse("Fast").unwrap_err();
         assert_eq!(err, "preset must be paper or fast, not \"Fast\"");
+    }
+
+    #[test]
+    fn the_representation_keys_are_keys_of_the_configuration() {
+        let c = serde_json::to_value(AgentConfig::new()).unwrap();
+        for key in AgentConfig::REPRESENTATION_KEYS {
+            assert!(c.get(key).is_some(), "{key}");
+        }
     }
 
     /// The keys where two configurations differ.

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use plotters::style::{BLACK, RGBColor};
 
-use super::plan::Experiment;
+use super::plan::{Experiment, fast_overrides, used_config};
 use super::report::{Report, RunRow, WINDOW, mean_se};
 use crate::plot::{self, BarChart, LineChart, Reference, Series, method_color, method_label};
 
@@ -267,18 +267,32 @@ fn fast(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Vec<String>> 
         y_label: "reward per interaction".into(),
         ..LineChart::default()
     };
+    // A method's fast runs are those with the preset's keys it reads: RILI's are the runs of
+    // the change it makes alone, and SAC's and the Oracle's are their paper runs.
+    let fast = fast_overrides();
     for &m in report.plan.experiment.methods() {
-        for v in ["paper", "fast"] {
+        let fast = used_config(m, Some(&fast));
+        let same = fast.is_empty();
+        let mut wanted = vec![("paper", serde_json::Map::new())];
+        if !same {
+            wanted.push(("fast", fast));
+        }
+        for (v, config) in wanted {
             let points = curve(report, "learning", &|r| {
-                r.method == m.name() && r.variant.as_deref() == Some(v)
+                report
+                    .plan
+                    .runs
+                    .iter()
+                    .any(|s| s.id == r.id && s.method == m && s.used_config() == config)
             });
             if !points.is_empty() {
+                let label = if same { "paper = fast" } else { v };
                 let mut s = series(
-                    format!("{} {v}", method_label(m.name())),
+                    format!("{} {label}", method_label(m.name())),
                     method_color(m.name()),
                     points,
                 );
-                s.dashed = v == "paper";
+                s.dashed = v == "paper" && !same;
                 presets.series.push(s);
             }
         }

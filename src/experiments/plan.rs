@@ -4,6 +4,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::agents::AgentConfig;
 pub use crate::agents::Preset;
 use crate::envs::EnvKind;
 use crate::sim::Player;
@@ -275,6 +276,21 @@ pub fn fast_overrides() -> serde_json::Map<String, serde_json::Value> {
         .collect()
 }
 
+/// The keys of `config` that `method` reads: those of a partner model only for the methods
+/// that learn one.
+pub fn used_config(
+    method: Player,
+    config: Option<&serde_json::Map<String, serde_json::Value>>,
+) -> serde_json::Map<String, serde_json::Value> {
+    let modelled = method.learner().is_some_and(|m| m.has_representation());
+    config
+        .into_iter()
+        .flatten()
+        .filter(|(k, _)| modelled || !AgentConfig::REPRESENTATION_KEYS.contains(&k.as_str()))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect()
+}
+
 /// The sizes a plan is made with; a plan's directory holds one set of sizes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sizes {
@@ -370,7 +386,9 @@ pub struct Plan {
 
 impl Plan {
     /// The plan of `experiment` at `sizes`: for each environment, seed, variant and method,
-    /// in that order, so that a partial sweep has every method of the first seeds.
+    /// in that order, so that a partial sweep has every method of the first seeds. A run that
+    /// would learn exactly what an earlier run of the plan learns is left out (the fast
+    /// preset's RILI is one of the changes alone; SAC and the Oracle read none of its keys).
     pub fn new(experiment: Experiment, sizes: Sizes) -> Self {
         let mut runs = Vec::new();
         for &env in experiment.envs() {
@@ -382,7 +400,7 @@ impl Plan {
                         if let Some(name) = &v.name {
                             id = format!("{id}-{name}");
                         }
-                        runs.push(RunSpec {
+                        let run = RunSpec {
                             index: runs.len(),
                             id: format!("{id}-s{seed}"),
                             env,
@@ -394,7 +412,10 @@ impl Plan {
                             config: v.config.clone(),
                             interactions: sizes.interactions,
                             segments: experiment.segments(env, v.pool, sizes.eval_interactions),
-                        });
+                        };
+                        if !runs.iter().any(|r| run.repeats(r)) {
+                            runs.push(run);
+                        }
                     }
                 }
             }
@@ -413,6 +434,31 @@ impl Plan {
 }
 
 impl RunSpec {
+    /// The hyper-parameters over the preset that this run's method reads.
+    pub fn used_config(&self) -> serde_json::Map<String, serde_json::Value> {
+        used_config(self.method, self.config.as_ref())
+    }
+
+    /// True when this run learns exactly what `other` learns: the same environment, partner,
+    /// seed, sizes, later phases, method and hyper-parameters that the method reads.
+    fn repeats(&self, other: &RunSpec) -> bool {
+        (
+            self.env,
+            self.method,
+            self.seed,
+            self.pool,
+            self.interactions,
+        ) == (
+            other.env,
+            other.method,
+            other.seed,
+            other.pool,
+            other.interactions,
+        ) && self.p_switch == other.p_switch
+            && self.segments == other.segments
+            && self.used_config() == other.used_config()
+    }
+
     /// Learning interactions plus those of the phases after learning.
     pub fn total_interactions(&self) -> u64 {
         self.interactions + self.segments.iter().map(|s| s.interactions).sum::<u64>()
@@ -445,6 +491,38 @@ mod tests {
         assert!(plan.runs[0].segments.iter().all(|s| !s.learn));
         assert!(plan.runs[15].segments.is_empty());
         assert_eq!(plan.runs[15].id, "circle-n-rili-s1");
+    }
+
+    #[test]
+    fn the_fast_plan_leaves_out_runs_that_repeat_another() {
+        let plan = Plan::new(Experiment::Fast, Sizes::paper());
+        let ids: Vec<&str> = plan.runs.iter().map(|r| r.id.as_str()).collect();
+        // Per seed: the paper's settings for four methods, six changes and all of them for
+        // RILI, and the fast preset for LILI only: RILI's fast runs are its rep-scale runs,
+        // and SAC and the Oracle read no key of the preset.
+        assert_eq!(Preset::Fast.config().rep_reward_scale, 0.01);
+        assert_eq!(plan.runs.len(), 3 * (4 + 7 + 1));
+        assert!(ids.contains(&"circle-lili-fast-s3"));
+        for gone in [
+            "circle-rili-fast-s1",
+            "circle-sac-fast-s1",
+            "circle-oracle-fast-s1",
+        ] {
+            assert!(!ids.contains(&gone), "{gone}");
+        }
+        assert!(plan.runs.iter().enumerate().all(|(i, r)| r.index == i));
+        let sac = plan
+            .runs
+            .iter()
+            .find(|r| r.id == "circle-sac-paper-s1")
+            .unwrap();
+        let with_rep = serde_json::json!({"rep_reward_scale": 0.01, "critic_updates": 2});
+        assert_eq!(
+            used_config(sac.method, with_rep.as_object()),
+            *serde_json::json!({"critic_updates": 2})
+                .as_object()
+                .unwrap()
+        );
     }
 
     #[test]

@@ -66,7 +66,8 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
         assert_eq!(study["study"]["preset"], preset, "{study}");
         for m in ["rili", "lili"] {
             let config = &study["robots"][m]["config"];
-            assert_eq!(config["auto_alpha"], preset == "fast", "{m}: {config}");
+            let scale = if preset == "fast" { 0.01 } else { 1.0 };
+            assert_eq!(config["rep_reward_scale"], scale, "{m}: {config}");
         }
         let analysis = json(&out.join("analysis.json"));
         assert_eq!(analysis["completed_pairs"], 2, "{analysis}");

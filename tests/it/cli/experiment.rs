@@ -47,7 +47,7 @@ type Case<'a> = (&'a str, &'a [&'a str], usize, usize, &'a [&'a str]);
 #[test]
 fn every_experiment_runs_and_reports_at_a_tiny_size() {
     let root = tempfile::tempdir().unwrap();
-    let cases: [Case; 6] = [
+    let cases: [Case; 7] = [
         (
             "coordinate",
             &["--method", "rili,oracle"],
@@ -76,6 +76,20 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
             3,
             5,
             &["subtasks"],
+        ),
+        // One seed of 12 runs: RILI, LILI and SAC with the paper's settings, RILI's rep-scale
+        // and LILI's fast.
+        (
+            "fast",
+            &[
+                "--variant",
+                "paper,rep-scale,fast",
+                "--method",
+                "rili,lili,sac",
+            ],
+            5,
+            12,
+            &["fast-rili-ablation", "fast-presets"],
         ),
     ];
     for (name, filters, selected, planned, figures) in cases {
@@ -150,6 +164,19 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
             }
         }
     }
+
+    // Each method's fast curve: RILI's is its rep-scale run, SAC reads no key of the preset.
+    let presets = read(&root.path().join("fast/fast-presets.svg"));
+    for label in [
+        "RILI paper",
+        "RILI fast",
+        "LILI paper",
+        "LILI fast",
+        "SAC paper = fast",
+    ] {
+        assert!(presets.contains(label), "fast-presets has no {label:?}");
+    }
+    assert!(!presets.contains("SAC fast"));
 
     // The experiments' own columns: frozen dynamics for coordinate, the bound's numbers.
     let coordinate = csv_rows(&root.path().join("coordinate/summary.csv"));
