@@ -59,13 +59,14 @@ use crate::sim::{AGENT_FILE, MEMORY_FILE};
 
 /// Runs the simulation and prints the summary JSON as the last line.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
-    let csv_path = opts.out.join("interactions.csv");
-    let mut csv = create(&opts.out, &csv_path)?;
     let config = EnvConfig {
         p_switch: opts.p_switch,
         ..EnvConfig::default()
     };
+    // The agent first: a refused --agent-config or --resume leaves --out as it was.
     let mut sim = build(&opts, config)?;
+    let csv_path = opts.out.join("interactions.csv");
+    let mut csv = create(&opts.out, &csv_path)?;
     writeln!(csv, "{}", csv_header(sim.measure_names()))
         .with_context(|| format!("writing {}", csv_path.display()))?;
 

@@ -31,6 +31,31 @@ pub fn rili_err(args: &[&str]) -> String {
     String::from_utf8(out.stderr).expect("stderr is UTF-8")
 }
 
+/// The arguments of `rili simulate --env ENV --method METHOD --interactions N --out OUT`, then
+/// `extra`.
+pub fn simulate<'a>(
+    env: &'a str,
+    method: &'a str,
+    n: &'a str,
+    out: &'a Path,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let out = out.to_str().expect("a UTF-8 path");
+    let mut args = vec![
+        "simulate",
+        "--env",
+        env,
+        "--method",
+        method,
+        "--interactions",
+        n,
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
 /// The JSON object on the last line of a command's stdout.
 pub fn last_json(stdout: &str) -> serde_json::Value {
     let line = stdout.lines().last().expect("some output");

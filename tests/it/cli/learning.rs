@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use super::helpers::{csv_rows, last_json, rili_err, rili_ok};
+use super::helpers::{csv_rows, last_json, rili_err, rili_ok, simulate};
 
 fn small_config(dir: &Path) -> String {
     let path = dir.join("small.json");
@@ -20,23 +20,8 @@ fn small_config(dir: &Path) -> String {
 fn learn(dir: &Path, method: &str, env: &str, n: &str, extra: &[&str]) -> serde_json::Value {
     let config = small_config(dir);
     let out = dir.join(format!("{method}-{env}-{n}"));
-    let args = [
-        &[
-            "simulate",
-            "--env",
-            env,
-            "--method",
-            method,
-            "--interactions",
-            n,
-            "--seed",
-            "1",
-        ][..],
-        &["--agent-config", &config, "--out", out.to_str().unwrap()],
-        extra,
-    ]
-    .concat();
-    last_json(&rili_ok(&args))
+    let more = [&["--seed", "1", "--agent-config", &config][..], extra].concat();
+    last_json(&rili_ok(&simulate(env, method, n, &out, &more)))
 }
 
 #[test]
@@ -84,19 +69,13 @@ fn a_saved_agent_resumes_with_its_updates_and_memory() {
     assert!(ckpt.join("agent.ckpt").exists() && ckpt.join("memory.bin").exists());
     // Resuming: 60 stored already, so every one of the next 5 interactions updates 10 times.
     let out = dir.path().join("resumed");
-    let stdout = rili_ok(&[
-        "simulate",
-        "--env",
+    let stdout = rili_ok(&simulate(
         "blocks",
-        "--method",
         "lili",
-        "--interactions",
         "5",
-        "--resume",
-        ckpt.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &out,
+        &["--resume", ckpt.to_str().unwrap()],
+    ));
     assert_eq!(last_json(&stdout)["updates"], 50);
 }
 
@@ -111,61 +90,39 @@ fn resuming_from_another_method_is_refused() {
         "5",
         &["--save", ckpt.to_str().unwrap()],
     );
-    let err = rili_err(&[
-        "simulate",
-        "--env",
+    let err = rili_err(&simulate(
         "circle",
-        "--method",
         "rili",
-        "--interactions",
         "5",
-        "--resume",
-        ckpt.to_str().unwrap(),
-        "--out",
-        dir.path().join("x").to_str().unwrap(),
-    ]);
+        &dir.path().join("x"),
+        &["--resume", ckpt.to_str().unwrap()],
+    ));
     assert!(
         err.contains("--resume") && err.contains("not a rili agent"),
         "{err}"
     );
+    assert!(!dir.path().join("x").exists(), "a refused --resume writes nothing");
 }
 
 #[test]
 fn a_bad_agent_config_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("bad.json");
-    std::fs::write(&path, "{ not json").unwrap();
-    let err = rili_err(&[
-        "simulate",
-        "--env",
-        "circle",
-        "--method",
-        "rili",
-        "--interactions",
-        "5",
-        "--agent-config",
-        path.to_str().unwrap(),
-        "--out",
-        dir.path().join("x").to_str().unwrap(),
-    ]);
+    let (path, out) = (dir.path().join("bad.json"), dir.path().join("x"));
+    let refused = |text: &str| {
+        std::fs::write(&path, text).unwrap();
+        let config = ["--agent-config", path.to_str().unwrap()];
+        rili_err(&simulate("circle", "rili", "5", &out, &config))
+    };
+    let err = refused("{ not json");
     assert!(err.contains("--agent-config"), "{err}");
-    std::fs::write(&path, r#"{"sac_hiden": 16}"#).unwrap();
-    let err = rili_err(&[
-        "simulate",
-        "--env",
-        "circle",
-        "--method",
-        "rili",
-        "--interactions",
-        "5",
-        "--agent-config",
-        path.to_str().unwrap(),
-        "--out",
-        dir.path().join("x").to_str().unwrap(),
-    ]);
+    let err = refused(r#"{"sac_hiden": 16}"#);
     assert!(
         err.contains("unknown hyper-parameter \"sac_hiden\""),
         "{err}"
+    );
+    assert!(
+        !out.exists(),
+        "nothing is written for a refused configuration"
     );
 }
 
@@ -177,26 +134,8 @@ const PAPER_600_AVX2: &str = "f418590bdfad2732e26a50430929d0da1830dd0954d469adfe
 
 fn paper_run(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
     let out = dir.join(name);
-    let args = [
-        &[
-            "simulate",
-            "--env",
-            "circle",
-            "--method",
-            "rili",
-            "--interactions",
-            "600",
-            "--seed",
-            "3",
-            "--threads",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ][..],
-        extra,
-    ]
-    .concat();
-    rili_ok(&args);
+    let more = [&["--seed", "3", "--threads", "1"][..], extra].concat();
+    rili_ok(&simulate("circle", "rili", "600", &out, &more));
     std::fs::read(out.join("interactions.csv")).unwrap()
 }
 

@@ -1,28 +1,17 @@
 //! `rili simulate` with the fixed policies: files, summary, seeding and bad arguments.
 
-use super::helpers::{csv_rows, last_json, rili_err, rili_ok};
+use super::helpers::{csv_rows, last_json, rili_err, rili_ok, simulate};
 
-fn simulate(env: &str, method: &str, n: &str, seed: &str, out: &std::path::Path) -> String {
-    rili_ok(&[
-        "simulate",
-        "--env",
-        env,
-        "--method",
-        method,
-        "--interactions",
-        n,
-        "--seed",
-        seed,
-        "--out",
-        out.to_str().unwrap(),
-    ])
+/// `rili simulate` with a seed; returns stdout.
+fn seeded(env: &str, method: &str, n: &str, seed: &str, out: &std::path::Path) -> String {
+    rili_ok(&simulate(env, method, n, out, &["--seed", seed]))
 }
 
 #[test]
 fn simulate_writes_one_row_per_interaction_and_a_summary() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let stdout = simulate("circle", "random", "250", "3", &out);
+    let stdout = seeded("circle", "random", "250", "3", &out);
     let rows = csv_rows(&out.join("interactions.csv"));
     assert_eq!(rows[0], ["interaction", "partner", "reward", "distance"]);
     assert_eq!(rows.len(), 251);
@@ -74,7 +63,7 @@ fn each_environment_writes_its_own_measures() {
         ("circle-ood", vec!["distance"]),
     ] {
         let out = dir.path().join(env);
-        simulate(env, "zero", "20", "1", &out);
+        seeded(env, "zero", "20", "1", &out);
         let rows = csv_rows(&out.join("interactions.csv"));
         assert_eq!(&rows[0][3..], measures.as_slice(), "{env}");
         assert_eq!(rows.len(), 21, "{env}");
@@ -86,7 +75,7 @@ fn the_same_seed_gives_the_same_run_and_another_seed_another() {
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, seed: &str| {
         let out = dir.path().join(name);
-        simulate("driving", "random", "300", seed, &out);
+        seeded("driving", "random", "300", seed, &out);
         std::fs::read_to_string(out.join("interactions.csv")).unwrap()
     };
     assert_eq!(run("a", "5"), run("b", "5"));
@@ -97,63 +86,37 @@ fn the_same_seed_gives_the_same_run_and_another_seed_another() {
 fn circle_n_meets_a_new_partner_at_each_switch() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("n");
-    let args = [
-        "simulate",
-        "--env",
-        "circle-n",
-        "--method",
-        "zero",
-        "--interactions",
-        "400",
-        "--switch",
-        "1",
-        "--out",
-    ];
-    let stdout = rili_ok(&[&args[..], &[out.to_str().unwrap()]].concat());
     // With certain switching every interaction brings a brand-new partner.
+    let stdout = rili_ok(&simulate(
+        "circle-n",
+        "zero",
+        "400",
+        &out,
+        &["--switch", "1"],
+    ));
     assert_eq!(last_json(&stdout)["partners_met"], 400);
     let out0 = dir.path().join("n0");
-    let stdout = rili_ok(
-        &[
-            &args[..7],
-            &["--switch", "0", "--out", out0.to_str().unwrap()],
-        ]
-        .concat(),
-    );
+    let stdout = rili_ok(&simulate(
+        "circle-n",
+        "zero",
+        "400",
+        &out0,
+        &["--switch", "0"],
+    ));
     assert_eq!(last_json(&stdout)["partners_met"], 1);
 }
 
 #[test]
 fn an_unknown_environment_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    let err = rili_err(&[
-        "simulate",
-        "--env",
-        "pong",
-        "--method",
-        "zero",
-        "--interactions",
-        "5",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
+    let err = rili_err(&simulate("pong", "zero", "5", dir.path(), &[]));
     assert!(err.contains("--env") && err.contains("pong"), "{err}");
 }
 
 #[test]
 fn zero_interactions_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    let err = rili_err(&[
-        "simulate",
-        "--env",
-        "circle",
-        "--method",
-        "zero",
-        "--interactions",
-        "0",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
+    let err = rili_err(&simulate("circle", "zero", "0", dir.path(), &[]));
     assert!(err.contains("--interactions"), "{err}");
 }
 
@@ -161,19 +124,13 @@ fn zero_interactions_are_refused_by_name() {
 fn a_switch_probability_outside_zero_to_one_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     for bad in ["1.5", "-0.1", "often"] {
-        let err = rili_err(&[
-            "simulate",
-            "--env",
+        let err = rili_err(&simulate(
             "circle",
-            "--method",
             "zero",
-            "--interactions",
             "5",
-            "--switch",
-            bad,
-            "--out",
-            dir.path().to_str().unwrap(),
-        ]);
+            dir.path(),
+            &["--switch", bad],
+        ));
         assert!(err.contains("--switch"), "{bad}: {err}");
     }
 }
@@ -182,19 +139,13 @@ fn a_switch_probability_outside_zero_to_one_is_refused_by_name() {
 fn a_thread_count_other_than_one_or_two_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     for bad in ["0", "3", "many"] {
-        let err = rili_err(&[
-            "simulate",
-            "--env",
+        let err = rili_err(&simulate(
             "circle",
-            "--method",
             "sac",
-            "--interactions",
             "5",
-            "--threads",
-            bad,
-            "--out",
-            dir.path().to_str().unwrap(),
-        ]);
+            dir.path(),
+            &["--threads", bad],
+        ));
         assert!(err.contains("--threads"), "{bad}: {err}");
         assert!(!dir.path().join("interactions.csv").exists());
     }
@@ -207,17 +158,7 @@ fn an_unwritable_output_directory_is_refused_by_name_and_nothing_is_written() {
     let file = dir.path().join("plain-file");
     std::fs::write(&file, "keep me").unwrap();
     let out = file.join("run");
-    let err = rili_err(&[
-        "simulate",
-        "--env",
-        "circle",
-        "--method",
-        "zero",
-        "--interactions",
-        "5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let err = rili_err(&simulate("circle", "zero", "5", &out, &[]));
     assert!(err.contains("--out"), "{err}");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
 }
@@ -225,19 +166,13 @@ fn an_unwritable_output_directory_is_refused_by_name_and_nothing_is_written() {
 #[test]
 fn learning_flags_need_a_learning_method() {
     let dir = tempfile::tempdir().unwrap();
-    let err = rili_err(&[
-        "simulate",
-        "--env",
+    let err = rili_err(&simulate(
         "circle",
-        "--method",
         "random",
-        "--interactions",
         "5",
-        "--save",
-        dir.path().to_str().unwrap(),
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
+        dir.path(),
+        &["--save", dir.path().to_str().unwrap()],
+    ));
     assert!(
         err.contains("--save") && err.contains("learning method"),
         "{err}"
