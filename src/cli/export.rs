@@ -74,26 +74,14 @@ pub async fn write_all(
     let mut tx = pool.begin().await?;
     let ext = format.extension();
     let mut written = Vec::new();
-    for name in [
-        "interactions",
-        "participants",
-        "participants_external",
-        "paired",
-    ] {
-        let path = out.join(format!("{name}.{ext}"));
+    for table in export::Export::ALL {
+        let path = out.join(format!("{}.{ext}", table.name()));
         let file = File::create(&path)
             .with_context(|| format!("--out: cannot write {}", path.display()))?;
-        let w = BufWriter::new(file);
-        let db = &mut *tx;
-        let rows = match name {
-            "interactions" => export::interactions(db, study, include_bots, format, w).await,
-            "participants" => export::participants(db, study, include_bots, format, w).await,
-            "participants_external" => {
-                export::participants_external(db, study, include_bots, format, w).await
-            }
-            _ => export::paired(db, study, include_bots, format, w).await,
-        }
-        .with_context(|| format!("writing {}", path.display()))?;
+        let rows = table
+            .write(&mut *tx, study, include_bots, format, BufWriter::new(file))
+            .await
+            .with_context(|| format!("writing {}", path.display()))?;
         written.push((path, Some(rows)));
     }
     tx.rollback().await?;

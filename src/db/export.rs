@@ -23,6 +23,73 @@ use crate::study::Game;
 /// The two methods under study, as stored.
 const METHODS: [&str; 2] = ["rili", "lili"];
 
+/// The four exports of a study, by the names of their files and URLs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Export {
+    /// [`interactions`].
+    Interactions,
+    /// [`participants`].
+    Participants,
+    /// [`participants_external`].
+    ParticipantsExternal,
+    /// [`paired`].
+    Paired,
+}
+
+impl Export {
+    /// Every export, in the order `rili export` writes them.
+    pub const ALL: [Export; 4] = [
+        Self::Interactions,
+        Self::Participants,
+        Self::ParticipantsExternal,
+        Self::Paired,
+    ];
+
+    /// The name of its file (without the extension) and of its URL.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Interactions => "interactions",
+            Self::Participants => "participants",
+            Self::ParticipantsExternal => "participants_external",
+            Self::Paired => "paired",
+        }
+    }
+
+    /// The export of this name, or an error naming the four there are.
+    pub fn parse(name: &str) -> Result<Export, String> {
+        Self::ALL.into_iter().find(|e| e.name() == name).ok_or_else(|| {
+            format!(
+                "no export {name:?}: interactions, participants, participants_external or paired"
+            )
+        })
+    }
+
+    /// Writes this export of `study` to `out`; returns the rows written.
+    pub async fn write<'e>(
+        self,
+        db: impl SqliteExecutor<'e>,
+        study: &StudyRow,
+        include_bots: bool,
+        format: Format,
+        out: impl Write,
+    ) -> anyhow::Result<u64> {
+        match self {
+            Self::Interactions => interactions(db, study, include_bots, format, out).await,
+            Self::Participants => participants(db, study, include_bots, format, out).await,
+            Self::ParticipantsExternal => {
+                participants_external(db, study, include_bots, format, out).await
+            }
+            Self::Paired => paired(db, study, include_bots, format, out).await,
+        }
+    }
+}
+
+impl std::fmt::Display for Export {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Every interaction of the study, one row each in storage order, with the participant's
 /// code, order and flags and the plan's states and update count; practice rows flagged.
 pub async fn interactions<'e>(

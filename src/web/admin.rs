@@ -192,7 +192,7 @@ pub async fn export_table(
     axum::extract::Query(q): axum::extract::Query<ExportQuery>,
     headers: HeaderMap,
 ) -> Result<axum::response::Response, ApiError> {
-    use crate::db::export::{self, Format};
+    use crate::db::export::{Export, Format};
     use axum::response::IntoResponse;
     require_admin(&state, &headers)?;
     let s = study_by_slug(&state, &slug).await?;
@@ -205,18 +205,7 @@ pub async fn export_table(
             )));
         }
     };
-    if ![
-        "interactions",
-        "participants",
-        "participants_external",
-        "paired",
-    ]
-    .contains(&table.as_str())
-    {
-        return Err(ApiError::NotFound(format!(
-            "no export {table:?}: interactions, participants, participants_external or paired"
-        )));
-    }
+    let table = Export::parse(&table).map_err(ApiError::NotFound)?;
     let path = std::env::temp_dir().join(format!(
         "rili-export-{}",
         crate::participation::secret::new_secret(16)
@@ -224,15 +213,7 @@ pub async fn export_table(
     let file = std::fs::File::create(&path).map_err(anyhow::Error::from)?;
     let out = std::io::BufWriter::new(file);
     let mut tx = state.flow.pool.begin().await?;
-    let db = &mut *tx;
-    let written = match table.as_str() {
-        "interactions" => export::interactions(db, &s, q.include_bots, format, out).await,
-        "participants" => export::participants(db, &s, q.include_bots, format, out).await,
-        "participants_external" => {
-            export::participants_external(db, &s, q.include_bots, format, out).await
-        }
-        _ => export::paired(db, &s, q.include_bots, format, out).await,
-    };
+    let written = table.write(&mut *tx, &s, q.include_bots, format, out).await;
     tx.rollback().await?;
     let opened = tokio::fs::File::open(&path).await;
     // Unlinked now, the open file is still read to the end; nothing is left behind.

@@ -252,6 +252,13 @@ async fn the_admin_export_and_analysis_serve_what_is_stored() {
             "{path}"
         );
     }
+    let (_, body) = get(format!("{base}/export/secrets"), Some(token.clone())).await;
+    assert!(
+        body.contains(
+            "no export \\\"secrets\\\": interactions, participants, participants_external or paired"
+        ),
+        "{body}"
+    );
     assert_eq!(
         get(format!("{base}/export/interactions"), None).await.0,
         401

@@ -101,7 +101,10 @@ fn resuming_from_another_method_is_refused() {
         err.contains("--resume") && err.contains("not a rili agent"),
         "{err}"
     );
-    assert!(!dir.path().join("x").exists(), "a refused --resume writes nothing");
+    assert!(
+        !dir.path().join("x").exists(),
+        "a refused --resume writes nothing"
+    );
 }
 
 #[test]
