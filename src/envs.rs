@@ -420,6 +420,16 @@ pub(crate) mod testing {
         total
     }
 
+    /// Checks the reward of a known chase: the partner at θ = π/2, i.e. (0, 1); the ego climbs
+    /// 0.05 per step from (0, 0.5), so its distance after step k is 0.5 − 0.05·k and the total
+    /// is −100·Σ(0.5 − 0.05k) = −225. `chase` finds the environment's [`circle::Chase`].
+    pub fn known_chase_reward<E: Environment>(mut env: E, chase: fn(&mut E) -> &mut circle::Chase) {
+        env.reset(&mut rng(1));
+        chase(&mut env).theta = std::f32::consts::FRAC_PI_2;
+        let total = play_constant(&mut env, &[0.0, 0.05]);
+        assert!((total + 225.0).abs() < 1e-3, "{total}");
+    }
+
     /// No switches and no random resets: the partner follows its rule alone.
     pub fn steady() -> EnvConfig {
         EnvConfig {

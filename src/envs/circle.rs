@@ -200,7 +200,7 @@ impl Environment for Circle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{EPS, play_constant, rng, same_angle, steady};
+    use crate::envs::testing::{EPS, known_chase_reward, play_constant, rng, same_angle, steady};
 
     /// An ego that ends outside the circle: ten steps of (0.2, 0.2) from (0, 0.5) end at (2, 2.5).
     const OUT: [f32; 2] = [0.2, 0.2];
@@ -285,13 +285,7 @@ mod tests {
 
     #[test]
     fn reward_of_a_known_trajectory() {
-        // Partner at θ = π/2, i.e. (0, 1); the ego climbs 0.05 per step from (0, 0.5), so its
-        // distance after step k is 0.5 − 0.05·k and the total is −100·Σ(0.5 − 0.05k) = −225.
-        let mut env = Circle::new(EnvConfig::default());
-        env.reset(&mut rng(1));
-        env.chase.theta = PI / 2.0;
-        let total = play_constant(&mut env, &[0.0, 0.05]);
-        assert!((total + 225.0).abs() < 1e-3, "{total}");
+        known_chase_reward(Circle::new(EnvConfig::default()), |e| &mut e.chase);
     }
 
     #[test]

@@ -151,7 +151,7 @@ impl Environment for CircleN {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{play_constant, rng, steady};
+    use crate::envs::testing::{known_chase_reward, play_constant, rng, steady};
 
     fn no_switch() -> EnvConfig {
         steady()
@@ -277,13 +277,7 @@ mod tests {
 
     #[test]
     fn reward_of_a_known_trajectory() {
-        // Partner at θ = π/2, i.e. (0, 1); the ego climbs 0.05 per step from (0, 0.5), so its
-        // distance after step k is 0.5 − 0.05·k and the total is −100·Σ(0.5 − 0.05k) = −225.
-        let mut env = CircleN::new(EnvConfig::default());
-        env.reset(&mut rng(1));
-        env.chase.theta = PI / 2.0;
-        let total = play_constant(&mut env, &[0.0, 0.05]);
-        assert!((total + 225.0).abs() < 1e-3, "{total}");
+        known_chase_reward(CircleN::new(EnvConfig::default()), |e| &mut e.chase);
     }
 
     #[test]

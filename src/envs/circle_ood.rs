@@ -120,7 +120,7 @@ impl Environment for CircleOod {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::testing::{EPS, play_constant, rng, same_angle, steady};
+    use crate::envs::testing::{EPS, known_chase_reward, play_constant, rng, same_angle, steady};
 
     fn config() -> EnvConfig {
         steady()
@@ -224,12 +224,7 @@ mod tests {
 
     #[test]
     fn reward_of_a_known_trajectory() {
-        // Partner at (0, 1); the ego climbs 0.05 per step from (0, 0.5): −100·Σ(0.5 − 0.05k) = −225.
-        let mut env = CircleOod::new(EnvConfig::default());
-        env.reset(&mut rng(1));
-        env.chase.theta = PI / 2.0;
-        let total = play_constant(&mut env, &[0.0, 0.05]);
-        assert!((total + 225.0).abs() < 1e-3, "{total}");
+        known_chase_reward(CircleOod::new(EnvConfig::default()), |e| &mut e.chase);
     }
 
     #[test]
