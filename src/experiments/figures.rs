@@ -9,6 +9,7 @@ use plotters::style::{BLACK, RGBColor};
 use super::plan::{Experiment, fast_overrides, used_config};
 use super::report::{Report, RunRow, WINDOW, mean_se};
 use crate::plot::{self, BarChart, LineChart, Reference, Series, method_color, method_label};
+use crate::sim::Player;
 
 /// The reference figures of `spec/agents.md` for an environment: the authors' released RILI
 /// after 30,000 interactions, and greedy pursuit of the true target.
@@ -76,6 +77,20 @@ fn curve(report: &Report, phase: &str, keep: &dyn Fn(&RunRow) -> bool) -> Vec<(f
         .collect()
 }
 
+/// A method's curve, in its colour and under its name.
+fn method_series(m: Player, points: Vec<(f64, f64, f64)>) -> Series {
+    series(method_label(m.name()), method_color(m.name()), points)
+}
+
+/// Draws `chart` as `dir/name.{png,svg}` and answers its name; nothing when it has no line.
+fn draw_lines(dir: &Path, name: String, chart: &LineChart) -> anyhow::Result<Option<String>> {
+    if chart.series.is_empty() {
+        return Ok(None);
+    }
+    plot::line_chart(&dir.join(&name), chart)?;
+    Ok(Some(name))
+}
+
 fn series(label: String, color: RGBColor, points: Vec<(f64, f64, f64)>) -> Series {
     Series {
         label,
@@ -130,18 +145,10 @@ fn learning_figure(
             r.env == env && r.method == m.name() && r.variant.as_deref() == variant
         });
         if !points.is_empty() {
-            chart.series.push(series(
-                method_label(m.name()),
-                method_color(m.name()),
-                points,
-            ));
+            chart.series.push(method_series(m, points));
         }
     }
-    if chart.series.is_empty() {
-        return Ok(None);
-    }
-    plot::line_chart(&dir.join(&name), &chart)?;
-    Ok(Some(name))
+    draw_lines(dir, name, &chart)
 }
 
 /// Draws the figures of `report` into `dir`; returns their names (each as .png and .svg).
@@ -370,18 +377,9 @@ fn remember(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Option<St
                 color: method_color(m.name()),
             });
         }
-        chart.series.push(series(
-            method_label(m.name()),
-            method_color(m.name()),
-            points,
-        ));
+        chart.series.push(method_series(m, points));
     }
-    if chart.series.is_empty() {
-        return Ok(None);
-    }
-    let name = "remember".to_string();
-    plot::line_chart(&dir.join(&name), &chart)?;
-    Ok(Some(name))
+    draw_lines(dir, "remember".to_string(), &chart)
 }
 
 /// OOD: learning with the four crowd-sourced rules, averaged over the rules and seeds.
@@ -412,18 +410,9 @@ fn ood(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Option<String>
                 (first[i].0, m, se)
             })
             .collect();
-        chart.series.push(series(
-            method_label(m.name()),
-            method_color(m.name()),
-            points,
-        ));
+        chart.series.push(method_series(m, points));
     }
-    if chart.series.is_empty() {
-        return Ok(None);
-    }
-    let name = "ood".to_string();
-    plot::line_chart(&dir.join(&name), &chart)?;
-    Ok(Some(name))
+    draw_lines(dir, "ood".to_string(), &chart)
 }
 
 /// Bound: the PAC-Bayes bound on cost against the cost measured with new partners.
