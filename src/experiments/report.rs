@@ -403,26 +403,36 @@ fn extra_columns(report: &Report) -> (Vec<String>, Vec<String>) {
     (segments, extra)
 }
 
+/// The columns that name a run, first in both CSV files.
+const RUN_COLUMNS: [&str; 5] = ["experiment", "env", "method", "preset", "seed"];
+
+/// The values of [`RUN_COLUMNS`] for `r`.
+fn run_values(r: &RunRow) -> Vec<String> {
+    vec![
+        r.experiment.clone(),
+        r.env.clone(),
+        r.method.clone(),
+        r.preset.clone(),
+        r.seed.to_string(),
+    ]
+}
+
 fn write_summary_csv(path: &Path, report: &Report) -> anyhow::Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
     let (segments, extra) = extra_columns(report);
-    let mut header: Vec<String> = [
-        "experiment",
-        "env",
-        "method",
-        "preset",
-        "seed",
-        "p_switch",
-        "interactions",
-        "mean_reward",
-        "mean_reward_last_1000",
-        "elapsed_s",
-        "variant",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    let mut header: Vec<String> = RUN_COLUMNS
+        .into_iter()
+        .chain([
+            "p_switch",
+            "interactions",
+            "mean_reward",
+            "mean_reward_last_1000",
+            "elapsed_s",
+            "variant",
+        ])
+        .map(str::to_string)
+        .collect();
     header.extend(
         segments
             .iter()
@@ -431,19 +441,15 @@ fn write_summary_csv(path: &Path, report: &Report) -> anyhow::Result<()> {
     header.extend(extra.iter().cloned());
     w.write_record(&header)?;
     for r in &report.runs {
-        let mut rec = vec![
-            r.experiment.clone(),
-            r.env.clone(),
-            r.method.clone(),
-            r.preset.clone(),
-            r.seed.to_string(),
+        let mut rec = run_values(r);
+        rec.extend([
             r.p_switch.to_string(),
             r.interactions.to_string(),
             r.mean_reward.to_string(),
             r.mean_reward_last_1000.to_string(),
             format!("{:.1}", r.elapsed_s),
             r.variant.clone().unwrap_or_default(),
-        ];
+        ]);
         let opt = |v: Option<&f64>| v.map(f64::to_string).unwrap_or_default();
         rec.extend(segments.iter().map(|s| opt(r.segments.get(s))));
         rec.extend(extra.iter().map(|s| opt(r.extra.get(s))));
@@ -456,17 +462,8 @@ fn write_summary_csv(path: &Path, report: &Report) -> anyhow::Result<()> {
 fn write_windows_csv(path: &Path, report: &Report, learning: bool) -> anyhow::Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
-    let mut header = vec![
-        "experiment",
-        "env",
-        "method",
-        "preset",
-        "seed",
-        "window_start",
-        "window_end",
-        "mean_reward",
-        "variant",
-    ];
+    let mut header = RUN_COLUMNS.to_vec();
+    header.extend(["window_start", "window_end", "mean_reward", "variant"]);
     if !learning {
         header.insert(5, "segment");
     }
@@ -477,17 +474,13 @@ fn write_windows_csv(path: &Path, report: &Report, learning: bool) -> anyhow::Re
             continue;
         }
         let r = by_id[win.id.as_str()];
-        let mut rec = vec![
-            r.experiment.clone(),
-            r.env.clone(),
-            r.method.clone(),
-            r.preset.clone(),
-            r.seed.to_string(),
+        let mut rec = run_values(r);
+        rec.extend([
             win.window_start.to_string(),
             win.window_end.to_string(),
             win.mean_reward.to_string(),
             r.variant.clone().unwrap_or_default(),
-        ];
+        ]);
         if !learning {
             rec.insert(5, win.phase.clone());
         }
