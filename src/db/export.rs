@@ -26,13 +26,17 @@ const METHODS: [&str; 2] = ["rili", "lili"];
 /// The four exports of a study, by the names of their files and URLs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Export {
-    /// [`interactions`].
+    /// Every interaction, one row each in storage order, with the participant's code, order
+    /// and flags and the plan's states and update count; practice rows flagged.
     Interactions,
-    /// [`participants`].
+    /// One row per participant: order, phase, flags, times, interactions done per block and
+    /// the measures per method.
     Participants,
-    /// [`participants_external`].
+    /// The participants' codes next to the ids they came with and their completion codes,
+    /// kept apart from the data so the data can be shared without them.
     ParticipantsExternal,
-    /// [`paired`].
+    /// One row per participant with both methods' blocks complete (not excluded): each
+    /// measure for RILI and for LILI and the difference RILI − LILI, for a paired test.
     Paired,
 }
 
@@ -73,14 +77,20 @@ impl Export {
         format: Format,
         out: impl Write,
     ) -> anyhow::Result<u64> {
-        match self {
-            Self::Interactions => interactions(db, study, include_bots, format, out).await,
-            Self::Participants => participants(db, study, include_bots, format, out).await,
-            Self::ParticipantsExternal => {
-                participants_external(db, study, include_bots, format, out).await
-            }
-            Self::Paired => paired(db, study, include_bots, format, out).await,
-        }
+        let (sql, columns) = match self {
+            Self::Interactions => Ok(interactions()),
+            Self::Participants => participants(study),
+            Self::ParticipantsExternal => Ok(participants_external()),
+            Self::Paired => paired(study),
+        }?;
+        write_rows(
+            db,
+            sql,
+            study,
+            include_bots,
+            Table::new(out, format, columns)?,
+        )
+        .await
     }
 }
 
@@ -90,15 +100,8 @@ impl std::fmt::Display for Export {
     }
 }
 
-/// Every interaction of the study, one row each in storage order, with the participant's
-/// code, order and flags and the plan's states and update count; practice rows flagged.
-pub async fn interactions<'e>(
-    db: impl SqliteExecutor<'e>,
-    study: &StudyRow,
-    include_bots: bool,
-    format: Format,
-    out: impl Write,
-) -> anyhow::Result<u64> {
+/// The query and columns of [`Export::Interactions`].
+fn interactions() -> (String, Vec<Column>) {
     use Kind::*;
     let columns = [
         ("i.id", col("id", Int)),
@@ -133,19 +136,11 @@ pub async fn interactions<'e>(
          where i.study_id = ?1 and (?2 or p.is_bot = 0) order by i.id",
         select_list(&columns)
     );
-    let table = Table::new(out, format, columns.into_iter().map(|(_, c)| c).collect())?;
-    write_rows(db, sql, study, include_bots, table).await
+    (sql, columns.into_iter().map(|(_, c)| c).collect())
 }
 
-/// One row per participant: order, phase, flags, times, interactions done per block and the
-/// measures per method (see [`per_participant_sql`]).
-pub async fn participants<'e>(
-    db: impl SqliteExecutor<'e>,
-    study: &StudyRow,
-    include_bots: bool,
-    format: Format,
-    out: impl Write,
-) -> anyhow::Result<u64> {
+/// The query and columns of [`Export::Participants`] (see [`per_participant_sql`]).
+fn participants(study: &StudyRow) -> anyhow::Result<(String, Vec<Column>)> {
     use Kind::*;
     let mut columns = vec![
         col("code", Text),
@@ -177,25 +172,11 @@ pub async fn participants<'e>(
         names.join(", "),
         per_participant_sql(study)?
     );
-    write_rows(
-        db,
-        sql,
-        study,
-        include_bots,
-        Table::new(out, format, columns)?,
-    )
-    .await
+    Ok((sql, columns))
 }
 
-/// The participants' codes next to the ids they came with and their completion codes, kept
-/// apart from the data so the data can be shared without them.
-pub async fn participants_external<'e>(
-    db: impl SqliteExecutor<'e>,
-    study: &StudyRow,
-    include_bots: bool,
-    format: Format,
-    out: impl Write,
-) -> anyhow::Result<u64> {
+/// The query and columns of [`Export::ParticipantsExternal`].
+fn participants_external() -> (String, Vec<Column>) {
     let names = [
         "code",
         "prolific_pid",
@@ -209,25 +190,11 @@ pub async fn participants_external<'e>(
         names.join(", ")
     );
     let columns = names.iter().map(|n| col(*n, Kind::Text)).collect();
-    write_rows(
-        db,
-        sql,
-        study,
-        include_bots,
-        Table::new(out, format, columns)?,
-    )
-    .await
+    (sql, columns)
 }
 
-/// One row per participant with both methods' blocks complete (not excluded): each measure
-/// for RILI and for LILI and the difference RILI − LILI, ready for a paired test.
-pub async fn paired<'e>(
-    db: impl SqliteExecutor<'e>,
-    study: &StudyRow,
-    include_bots: bool,
-    format: Format,
-    out: impl Write,
-) -> anyhow::Result<u64> {
+/// The query and columns of [`Export::Paired`].
+fn paired(study: &StudyRow) -> anyhow::Result<(String, Vec<Column>)> {
     let mut columns = vec![
         col("code", Kind::Text),
         col("arm", Kind::Text),
@@ -253,14 +220,7 @@ pub async fn paired<'e>(
         per_participant_sql(study)?,
         complete(study)
     );
-    write_rows(
-        db,
-        sql,
-        study,
-        include_bots,
-        Table::new(out, format, columns)?,
-    )
-    .await
+    Ok((sql, columns))
 }
 
 /// What the analysis needs: the paired measures of the complete participants, and their
