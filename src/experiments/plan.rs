@@ -27,8 +27,8 @@ pub enum Experiment {
     Rapid,
     /// Every method learning from scratch in Robot with sub-tasks (the Appendix's harder task).
     Subtasks,
-    /// RILI in Circle with each change of the `fast` preset alone and all together, and LILI,
-    /// SAC and Oracle with the paper's settings and with `fast`.
+    /// RILI in Circle with each candidate change alone and all together (the ablation behind
+    /// the `fast` preset), LILI, SAC and the Oracle with the paper's settings, LILI with `fast`.
     Fast,
 }
 
@@ -83,7 +83,7 @@ impl Experiment {
                 "Robot with eight goals and three sub-tasks of ten steps, learning from scratch (1% switches)"
             }
             Self::Fast => {
-                "RILI in Circle with each change of the fast preset alone and together; LILI, SAC, Oracle with both presets"
+                "RILI in Circle with each candidate change alone and together; LILI, SAC, Oracle with paper; LILI with fast"
             }
         }
     }
