@@ -211,7 +211,7 @@ pub fn draw(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
         Experiment::Remember => out.extend(remember(dir, report, &note)?),
         Experiment::Ood => out.extend(ood(dir, report, &note)?),
         Experiment::Bound => out.extend(bound(dir, report, &note)?),
-        Experiment::Fast => out.extend(fast(dir, report, &note)?),
+        Experiment::Fast => out.extend(fast(dir, report)?),
     }
     Ok(out)
 }
@@ -234,7 +234,7 @@ fn palette(i: usize) -> RGBColor {
 }
 
 /// Fast: RILI's curve with each change and all of them, and each method with both presets.
-fn fast(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Vec<String>> {
+fn fast(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
     let mut variants: Vec<String> = Vec::new();
     for r in &report.plan.runs {
         if let Some(v) = &r.variant
@@ -269,7 +269,11 @@ fn fast(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Vec<String>> 
         out.push("fast-rili-ablation".to_string());
     }
     let mut presets = LineChart {
-        title: format!("Circle, the paper's settings (dashed) against fast ({note})"),
+        // Methods have run different numbers of seeds here: the title says "up to".
+        title: format!(
+            "Circle, the paper's settings (dashed) against fast ({}, bands ± SE)",
+            seeds_text(report, false)
+        ),
         x_label: format!("interaction (mean of each {WINDOW})"),
         y_label: "reward per interaction".into(),
         ..LineChart::default()
