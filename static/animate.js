@@ -94,16 +94,22 @@ export function strokePathSoFar(g, path, whole, tip, px) {
   g.stroke();
 }
 
-// Sizes the canvas's pixels to its width on the page (`fallback` CSS pixels before layout) at the
-// screen's pixel ratio, `aspect` times as high as wide, and calls draw().
-export function fitCanvas(canvas, fallback, aspect, draw) {
-  const css = canvas.getBoundingClientRect().width || fallback;
-  const ratio = window.devicePixelRatio || 1;
-  const w = Math.round(css * ratio);
-  const h = Math.round(w * aspect);
-  if (canvas.width !== w || canvas.height !== h) {
-    canvas.width = w;
-    canvas.height = h;
-  }
-  draw();
+// Keeps the canvas's pixels sized to its width on the page (`fallback` CSS pixels before layout)
+// at the screen's pixel ratio, `aspect` times as high as wide, and calls draw() now and after
+// every change of size (of the window or of the canvas's box).
+export function keepFitted(canvas, fallback, aspect, draw) {
+  const fit = () => {
+    const css = canvas.getBoundingClientRect().width || fallback;
+    const ratio = window.devicePixelRatio || 1;
+    const w = Math.round(css * ratio);
+    const h = Math.round(w * aspect);
+    if (canvas.width !== w || canvas.height !== h) {
+      canvas.width = w;
+      canvas.height = h;
+    }
+    draw();
+  };
+  window.addEventListener("resize", fit);
+  if (window.ResizeObserver) new ResizeObserver(fit).observe(canvas);
+  fit();
 }

@@ -1,7 +1,7 @@
 // The blocks game: the participant picks one of five blocks; the robot's arm (starting at
 // (0.5, 0)) reaches for one of the same five blocks at (-1 + 0.5k, 1.0) on its side. Its pick is
 // the block nearest to where the arm ends. World coordinates have y up, in the participant's view.
-import { fitCanvas, nextButton, pathSoFar, sendAndPlay, strokePathSoFar } from "./animate.js";
+import { keepFitted, nextButton, pathSoFar, sendAndPlay, strokePathSoFar } from "./animate.js";
 
 const BLOCKS = [
   { name: "red", color: "#d62728" },
@@ -175,10 +175,6 @@ export function create(root, ctx) {
 
   // ------------------------------------------------------------ drawing
 
-  function resize() {
-    fitCanvas(canvas, 480, (Y1 - Y0) / (X1 - X0), draw);
-  }
-
   function draw() {
     const g = canvas.getContext("2d");
     const w = canvas.width;
@@ -257,9 +253,7 @@ export function create(root, ctx) {
     g.stroke();
   }
 
-  window.addEventListener("resize", resize);
-  if (window.ResizeObserver) new ResizeObserver(resize).observe(canvas);
-  resize();
+  keepFitted(canvas, 480, (Y1 - Y0) / (X1 - X0), draw);
   updateButton();
 
   return {

@@ -1,6 +1,6 @@
 // The tag game: the participant hides on the unit circle, the robot (starting at (0, 0.5)) tries
 // to reach them in 10 moves. World coordinates have y up; the canvas maps them to pixels.
-import { fitCanvas, nextButton, pathSoFar, sendAndPlay, strokePathSoFar } from "./animate.js";
+import { keepFitted, nextButton, pathSoFar, sendAndPlay, strokePathSoFar } from "./animate.js";
 
 const EXTENT = 1.35; // half the width of the drawn square, in world units (grows to fit a path)
 const HOME = [0, 0.5]; // the robot's start
@@ -200,10 +200,6 @@ export function create(root, ctx) {
 
   // ------------------------------------------------------------ drawing
 
-  function resize() {
-    fitCanvas(canvas, 420, 1, draw);
-  }
-
   function draw() {
     const g = canvas.getContext("2d");
     const size = canvas.width;
@@ -327,9 +323,7 @@ export function create(root, ctx) {
     g.fillText(text, x, y);
   }
 
-  window.addEventListener("resize", resize);
-  if (window.ResizeObserver) new ResizeObserver(resize).observe(canvas);
-  resize();
+  keepFitted(canvas, 420, 1, draw);
   updateButton();
 
   return {
