@@ -61,11 +61,14 @@ impl Export {
 
     /// The export of this name, or an error naming the four there are.
     pub fn parse(name: &str) -> Result<Export, String> {
-        Self::ALL.into_iter().find(|e| e.name() == name).ok_or_else(|| {
-            format!(
-                "no export {name:?}: interactions, participants, participants_external or paired"
-            )
-        })
+        Self::ALL
+            .into_iter()
+            .find(|e| e.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Self::ALL.iter().map(|e| e.name()).collect();
+                let (last, rest) = names.split_last().expect("there are exports");
+                format!("no export {name:?}: {} or {last}", rest.join(", "))
+            })
     }
 
     /// Writes this export of `study` to `out`; returns the rows written.

@@ -439,24 +439,18 @@ impl RunSpec {
         used_config(self.method, self.config.as_ref())
     }
 
-    /// True when this run learns exactly what `other` learns: the same environment, partner,
-    /// seed, sizes, later phases, method and hyper-parameters that the method reads.
+    /// True when this run learns exactly what `other` learns: every field of the two runs
+    /// the same but their place, name and variant, and the hyper-parameters compared as the
+    /// method reads them.
     fn repeats(&self, other: &RunSpec) -> bool {
-        (
-            self.env,
-            self.method,
-            self.seed,
-            self.pool,
-            self.interactions,
-        ) == (
-            other.env,
-            other.method,
-            other.seed,
-            other.pool,
-            other.interactions,
-        ) && self.p_switch == other.p_switch
-            && self.segments == other.segments
-            && self.used_config() == other.used_config()
+        let learned = |r: &RunSpec| RunSpec {
+            index: 0,
+            id: String::new(),
+            variant: None,
+            config: Some(r.used_config()),
+            ..r.clone()
+        };
+        learned(self) == learned(other)
     }
 
     /// Learning interactions plus those of the phases after learning.
