@@ -68,6 +68,8 @@ pub struct BotConfig {
 pub struct BotOutcome {
     /// Its public code.
     pub code: Option<String>,
+    /// The rule it played by (`--policy` words, see [`policy::Policy`]'s `Display`).
+    pub policy: Option<String>,
     /// It reached the completion code.
     pub finished: bool,
     /// It stopped on purpose.
@@ -205,6 +207,7 @@ async fn play(
     out.code = Some(code.clone());
     let game = entered.state.game;
     let policy = config.policy.for_bot(game, &mut rng);
+    out.policy = Some(policy.to_string());
     let path = |what: &str| format!("/api/participants/{code}/{what}");
     let me = format!("/api/participants/{code}");
     let token = Some(token.as_str());

@@ -1,6 +1,7 @@
 //! How a simulated participant chooses: the partner rules of `spec/environments.md`.
 
 use std::f32::consts::{PI, TAU};
+use std::fmt;
 
 use crate::rng::SeededRng;
 use rand::Rng;
@@ -152,6 +153,45 @@ impl Policy {
             } else {
                 Policy::Blocks(base)
             }
+        }
+    }
+}
+
+/// The rule in the words of `--policy` (`favourite-pair 4 1 with 15% slips`): blocks numbered
+/// 1–5 as the participants' page numbers them.
+impl fmt::Display for Policy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Policy::Circle(d) => write!(f, "circle{}", d.id() + 1),
+            Policy::CircleN => f.write_str("circle-n"),
+            Policy::Ood(r) => write!(f, "new{}", r.id() + 1),
+            Policy::Blocks(p) => write_block_rule(f, p),
+            Policy::Evader(kind, noisy) => {
+                let kind = match kind {
+                    Evader::Away => "away",
+                    Evader::Stubborn => "stubborn",
+                };
+                write!(f, "{}{kind}", if *noisy { "noisy-" } else { "" })
+            }
+            Policy::Mixed => f.write_str("mixed"),
+            Policy::People => f.write_str("people"),
+        }
+    }
+}
+
+fn write_block_rule(f: &mut fmt::Formatter<'_>, p: &BlockPartner) -> fmt::Result {
+    match p {
+        BlockPartner::Competitive => f.write_str("competitive"),
+        BlockPartner::Collaborative => f.write_str("copy-robot"),
+        BlockPartner::Independent => f.write_str("in-order"),
+        BlockPartner::EndsInward => f.write_str("ends-inward"),
+        BlockPartner::Random => f.write_str("random"),
+        BlockPartner::Reverse => f.write_str("reverse-order"),
+        BlockPartner::Pair(a, b) => write!(f, "favourite-pair {} {}", a + 1, b + 1),
+        BlockPartner::Avoid(a, b) => write!(f, "avoid-robot {} else {}", a + 1, b + 1),
+        BlockPartner::Noisy(inner, slips) => {
+            write_block_rule(f, inner)?;
+            write!(f, " with {:.0}% slips", slips * 100.0)
         }
     }
 }
@@ -342,6 +382,47 @@ mod tests {
                 .contains("unknown policy")
         );
         assert!(!Policy::parse("circle1").unwrap().fits(Game::Blocks));
+    }
+
+    #[test]
+    fn a_rule_is_named_in_the_words_of_policy_with_blocks_numbered_from_one() {
+        // A rule without parameters reads as its command-line name.
+        for name in [
+            "circle1",
+            "circle4",
+            "circle-n",
+            "new3",
+            "away",
+            "noisy-stubborn",
+            "competitive",
+            "copy-robot",
+            "in-order",
+            "ends-inward",
+            "random",
+            "reverse-order",
+            "mixed",
+            "people",
+        ] {
+            assert_eq!(Policy::parse(name).unwrap().to_string(), name);
+        }
+        assert_eq!(
+            Policy::parse("collaborative").unwrap().to_string(),
+            "copy-robot"
+        );
+        assert_eq!(
+            Policy::parse("noisy-independent").unwrap().to_string(),
+            "in-order with 20% slips"
+        );
+        // Blocks 0 and 4 in code are the page's 1 and 5.
+        let pair = Policy::Blocks(BlockPartner::Noisy(
+            Box::new(BlockPartner::Pair(0, 4)),
+            0.149,
+        ));
+        assert_eq!(pair.to_string(), "favourite-pair 1 5 with 15% slips");
+        assert_eq!(
+            Policy::parse("avoid-robot").unwrap().to_string(),
+            "avoid-robot 3 else 1"
+        );
     }
 
     #[test]

@@ -81,9 +81,19 @@ struct Record {
     wall_s: f64,
     pretraining_s: f64,
     bots: bots::Report,
+    /// Each simulated participant's code and rule, in the order of the bots' numbers (the
+    /// order they entered).
+    people: Vec<Person>,
     robots: Vec<(Method, LearnerStatus)>,
     machine: String,
     command: String,
+}
+
+/// One simulated participant of `dryrun.json`.
+#[derive(Debug, Serialize)]
+struct Person {
+    code: Option<String>,
+    rule: Option<String>,
 }
 
 /// Runs the dry run and writes its files.
@@ -291,6 +301,13 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
         wall_s: started.elapsed().as_secs_f64(),
         pretraining_s,
         bots: report,
+        people: outcomes
+            .iter()
+            .map(|o| Person {
+                code: o.code.clone(),
+                rule: o.policy.clone(),
+            })
+            .collect(),
         robots,
         machine: machine(),
         command: std::env::args().collect::<Vec<_>>().join(" "),

@@ -61,6 +61,30 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
         {
             assert_eq!(status["behind"], 0, "lockstep keeps the schedule: {status}");
         }
+        // Each simulated participant is listed with the rule it played by, in the order they
+        // entered (the participants export's order).
+        let people = record["people"].as_array().expect("people");
+        let codes: Vec<String> = csv_rows(&out.join("participants.csv"))[1..]
+            .iter()
+            .map(|r| r[0].clone())
+            .collect();
+        assert_eq!(
+            people
+                .iter()
+                .map(|p| p["code"].as_str().unwrap())
+                .collect::<Vec<_>>(),
+            codes,
+            "{record}"
+        );
+        for p in people {
+            let rule = p["rule"].as_str().unwrap();
+            let people_rule = if game == "tag" {
+                ["away", "stubborn", "noisy-away", "noisy-stubborn"].contains(&rule)
+            } else {
+                rule.ends_with("% slips")
+            };
+            assert!(people_rule, "not one of the people's rules: {rule}");
+        }
         // The study and its robots carry the preset the dry run was given.
         let study = json(&out.join("study.json"));
         assert_eq!(study["study"]["preset"], preset, "{study}");
