@@ -9,7 +9,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agents::{Agent, Interaction, Losses, Method as AgentMethod, Mode};
-use crate::envs::{EnvConfig, EnvKind, Environment, clip};
+use crate::envs::{EnvConfig, EnvKind, EnvSpec, Environment, clip};
 use crate::rng::SeededRng;
 
 /// The agent file of a saved run (`rili simulate --save`, an experiment's run directory).
@@ -36,6 +36,9 @@ pub enum Player {
     Sac,
     /// SAC that sees the partner's true strategy, learning online.
     Oracle,
+    /// Straight at the partner's true strategy each step (privileged, no learning): the
+    /// yardstick for the Oracle, where the Oracle's view is a point of the ego's state.
+    Greedy,
 }
 
 impl Player {
@@ -49,13 +52,36 @@ impl Player {
             Player::Sili => "sili",
             Player::Sac => "sac",
             Player::Oracle => "oracle",
+            Player::Greedy => "greedy",
         }
+    }
+
+    /// Whether this player can play an environment with `spec`: every one can but
+    /// [`Player::Greedy`], which needs the Oracle's view to be a point of the ego's state and
+    /// an action that moves the ego by itself.
+    pub fn plays(self, spec: &EnvSpec) -> Result<(), String> {
+        if self != Player::Greedy || greedy_fits(spec) {
+            return Ok(());
+        }
+        let fits: Vec<&str> = EnvKind::ALL
+            .into_iter()
+            .filter(|k| greedy_fits(k.build(EnvConfig::default()).spec()))
+            .map(EnvKind::name)
+            .collect();
+        Err(format!(
+            "--method greedy moves the ego straight at the partner's true strategy, which in {} \
+             is not a point of the ego's state ({} numbers, the state {}); it plays {}",
+            spec.name,
+            spec.oracle_dim,
+            spec.state_dim,
+            fits.join(", ")
+        ))
     }
 
     /// The learning method behind this one, if it learns.
     pub fn learner(self) -> Option<AgentMethod> {
         match self {
-            Player::Zero | Player::Random => None,
+            Player::Zero | Player::Random | Player::Greedy => None,
             Player::Rili => Some(AgentMethod::Rili),
             Player::Lili => Some(AgentMethod::Lili),
             Player::Sili => Some(AgentMethod::Sili),
@@ -63,6 +89,11 @@ impl Player {
             Player::Oracle => Some(AgentMethod::Oracle),
         }
     }
+}
+
+/// True when the Oracle's view is a point of the ego's state that an action moves towards.
+fn greedy_fits(spec: &EnvSpec) -> bool {
+    spec.oracle_dim == spec.state_dim && spec.action_dim == spec.state_dim
 }
 
 /// One interaction as written to `interactions.csv`.
@@ -111,6 +142,7 @@ pub struct Summary {
 enum Policy {
     Zero,
     Random,
+    Greedy,
     Agent(Box<Agent>),
 }
 
@@ -151,11 +183,17 @@ impl Simulation {
     ///
     /// A learning method gets a fresh agent with the default configuration seeded by `seed`;
     /// use [`Simulation::with_agent`] to bring another.
+    ///
+    /// Panics when `method` cannot play the environment ([`Player::plays`] says why).
     pub fn new(kind: EnvKind, config: EnvConfig, method: Player, seed: u64) -> Self {
         let p_switch = config.p_switch;
         let env = kind.build(config);
+        if let Err(why) = method.plays(env.spec()) {
+            panic!("{why}");
+        }
         let policy = match method.learner() {
             None if method == Player::Zero => Policy::Zero,
+            None if method == Player::Greedy => Policy::Greedy,
             None => Policy::Random,
             Some(m) => {
                 let agent_config = crate::agents::AgentConfig::new().with_seed(seed);
@@ -220,7 +258,7 @@ impl Simulation {
     pub fn agent(&self) -> Option<&Agent> {
         match &self.policy {
             Policy::Agent(a) => Some(a),
-            Policy::Zero | Policy::Random => None,
+            Policy::Zero | Policy::Random | Policy::Greedy => None,
         }
     }
 
@@ -228,7 +266,7 @@ impl Simulation {
     pub fn agent_mut(&mut self) -> Option<&mut Agent> {
         match &mut self.policy {
             Policy::Agent(a) => Some(a),
-            Policy::Zero | Policy::Random => None,
+            Policy::Zero | Policy::Random | Policy::Greedy => None,
         }
     }
 
@@ -236,7 +274,7 @@ impl Simulation {
     pub fn into_agent(self) -> Option<Agent> {
         match self.policy {
             Policy::Agent(a) => Some(*a),
-            Policy::Zero | Policy::Random => None,
+            Policy::Zero | Policy::Random | Policy::Greedy => None,
         }
     }
 
@@ -317,7 +355,7 @@ impl Simulation {
             };
             let latent = match &self.policy {
                 Policy::Agent(agent) => agent.latent(p.history.make_contiguous(), rng),
-                Policy::Zero | Policy::Random => Vec::new(),
+                Policy::Zero | Policy::Random | Policy::Greedy => Vec::new(),
             };
             for _ in 0..spec.horizon {
                 let oracle = self.env.oracle();
@@ -327,6 +365,12 @@ impl Simulation {
                     Policy::Random => action.iter_mut().for_each(|a| {
                         *a = rng.random_range(-spec.action_bound..=spec.action_bound)
                     }),
+                    Policy::Greedy => {
+                        let state = self.env.state();
+                        for ((a, target), s) in action.iter_mut().zip(&oracle).zip(state) {
+                            *a = clip(target - s, spec.action_bound);
+                        }
+                    }
                     Policy::Agent(agent) => {
                         action = agent.act(self.env.state(), &latent, &oracle, mode, rng);
                     }

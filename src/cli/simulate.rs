@@ -118,10 +118,11 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
             opts.method.name()
         );
     }
+    let spec = opts.env.build(config.clone()).spec().clone();
+    opts.method.plays(&spec).map_err(anyhow::Error::msg)?;
     let Some(method) = learner else {
         return Ok(Simulation::new(opts.env, config, opts.method, opts.seed));
     };
-    let spec = opts.env.build(config.clone()).spec().clone();
     let mut agent = if let Some(dir) = &opts.resume {
         let mut agent = Agent::load(&dir.join(AGENT_FILE), method, &spec)
             .with_context(|| format!("--resume {}", dir.display()))?;

@@ -178,3 +178,50 @@ fn learning_flags_need_a_learning_method() {
         "{err}"
     );
 }
+
+#[test]
+fn greedy_ends_every_interaction_on_the_partners_true_target() {
+    let dir = tempfile::tempdir().unwrap();
+    // (environment, the measure column of the final distance or match, what it must be)
+    for (env, column, on_target) in [("circle", 3, 0.0), ("robot", 4, 0.0), ("blocks", 5, 1.0)] {
+        let out = dir.path().join(env);
+        let printed = last_json(&seeded(env, "greedy", "300", "4", &out));
+        assert_eq!(printed["method"], "greedy");
+        assert_eq!(printed["updates"], 0);
+        let rows = csv_rows(&out.join("interactions.csv"));
+        assert_eq!(rows.len(), 301, "{env}");
+        for row in &rows[1..] {
+            let v: f64 = row[column].parse().unwrap();
+            assert!((v - on_target).abs() < 1e-5, "{env}: {row:?}");
+        }
+    }
+    // Moving straight at the partner costs far less than random actions in Circle.
+    let random = last_json(&seeded(
+        "circle",
+        "random",
+        "300",
+        "4",
+        &dir.path().join("r"),
+    ));
+    let stored = std::fs::read_to_string(dir.path().join("circle/summary.json")).unwrap();
+    let greedy: serde_json::Value = serde_json::from_str(&stored).unwrap();
+    let (g, r) = (
+        greedy["mean_reward"].as_f64().unwrap(),
+        random["mean_reward"].as_f64().unwrap(),
+    );
+    assert!(g > 0.5 * r, "greedy {g}, random {r}");
+}
+
+#[test]
+fn greedy_is_refused_by_name_where_the_oracle_view_is_not_a_point_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    for env in ["driving", "robot-subtasks"] {
+        let out = dir.path().join(env);
+        let err = rili_err(&simulate(env, "greedy", "5", &out, &[]));
+        assert!(
+            err.contains("--method greedy") && err.contains(env) && err.contains("it plays circle"),
+            "{err}"
+        );
+        assert!(!out.exists(), "{env}: --out was created");
+    }
+}
