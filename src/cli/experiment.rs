@@ -118,6 +118,10 @@ pub struct RunOpts {
 pub struct ReportOpts {
     /// The plan's directory.
     pub dir: PathBuf,
+    /// An earlier report of the same plan (its summary.json), for the runs this directory has
+    /// not finished: runs made in other directories or on other machines (repeatable).
+    #[arg(long = "with", value_name = "SUMMARY_JSON")]
+    pub earlier: Vec<PathBuf>,
 }
 
 /// Options of `rili experiment slurm`.
@@ -152,7 +156,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
         Command::List(o) => list(o),
         Command::Run(o) => run_plan(o),
         Command::Report(o) => {
-            let report = experiments::report::write(&o.dir)?;
+            let report = experiments::report::write(&o.dir, &o.earlier)?;
             println!("{}", report.describe(&o.dir));
             Ok(())
         }

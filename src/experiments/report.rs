@@ -4,13 +4,17 @@
 //! window of its learning, `segments.csv` the same for the phases after learning, and
 //! `summary.json` the same numbers with each group's mean and standard error over seeds and the
 //! runs still missing. The figures are drawn from these numbers ([`super::figures`]).
+//!
+//! An earlier report of the same plan (its `summary.json`) can stand in for runs that the
+//! directory has not finished, so that runs made in several directories, on several machines,
+//! report as one plan: the files are those that one directory holding every run would give.
 
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-use serde::Serialize;
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
 
 use super::plan::{Experiment, Plan, RunSpec};
 use super::run::{INTERACTIONS_FILE, SUMMARY_FILE, is_done, segment_file};
@@ -67,7 +71,7 @@ pub fn window_means(xs: &[f64], width: usize) -> Vec<f64> {
 }
 
 /// One finished run as `summary.csv` shows it.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunRow {
     /// The run's id.
     pub id: String,
@@ -100,7 +104,7 @@ pub struct RunRow {
 }
 
 /// A window of a learning curve (or of a phase after learning).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct WindowRow {
     /// The run's id.
     pub id: String,
@@ -348,21 +352,71 @@ fn groups(plan: &Plan, runs: &[RunRow]) -> Vec<Group> {
         .collect()
 }
 
-/// Aggregates the finished runs of the plan in `dir` and writes the report's files there.
-pub fn write(dir: &Path) -> anyhow::Result<Report> {
+/// The runs of an earlier report, as its `summary.json` holds them.
+#[derive(Deserialize)]
+struct Earlier {
+    plan: Plan,
+    runs: Vec<RunRow>,
+    windows: Vec<WindowRow>,
+}
+
+/// Reads an earlier report and checks that it reports `plan`, the plan of `dir`.
+fn read_earlier(path: &Path, plan: &Plan, dir: &Path) -> anyhow::Result<Earlier> {
+    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let earlier: Earlier = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{} is not a report's summary.json (`rili experiment report` writes one)",
+            path.display()
+        )
+    })?;
+    if earlier.plan.experiment != plan.experiment {
+        bail!(
+            "{} reports the experiment {}, and {} holds {}",
+            path.display(),
+            earlier.plan.experiment,
+            dir.display(),
+            plan.experiment
+        );
+    }
+    if earlier.plan != *plan {
+        bail!(
+            "{} reports {} at other sizes or with other runs than the plan in {}",
+            path.display(),
+            plan.experiment,
+            dir.display()
+        );
+    }
+    Ok(earlier)
+}
+
+/// Aggregates the finished runs of the plan in `dir` and writes the report's files there. A run
+/// `dir` has not finished is taken from the first of the `earlier` reports that has it; an
+/// earlier report of another plan or other sizes is refused before anything is written.
+pub fn write(dir: &Path, earlier: &[PathBuf]) -> anyhow::Result<Report> {
     let plan = load_plan(dir)?;
+    let earlier = earlier
+        .iter()
+        .map(|p| read_earlier(p, &plan, dir))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let mut runs = Vec::new();
     let mut windows = Vec::new();
     let mut missing = Vec::new();
     for spec in &plan.runs {
         let rd = run_dir(dir, spec);
-        if !is_done(&rd) {
+        if is_done(&rd) {
+            let (row, w) =
+                read_run(&plan, spec, &rd).with_context(|| format!("run {}", spec.id))?;
+            runs.push(row);
+            windows.extend(w);
+        } else if let Some((e, row)) = earlier
+            .iter()
+            .find_map(|e| Some((e, e.runs.iter().find(|r| r.id == spec.id)?)))
+        {
+            runs.push(row.clone());
+            windows.extend(e.windows.iter().filter(|w| w.id == spec.id).cloned());
+        } else {
             missing.push(spec.id.clone());
-            continue;
         }
-        let (row, w) = read_run(&plan, spec, &rd).with_context(|| format!("run {}", spec.id))?;
-        runs.push(row);
-        windows.extend(w);
     }
     let groups = groups(&plan, &runs);
     let mut report = Report {

@@ -1,6 +1,7 @@
 //! `rili experiment`: every experiment runs and reports at a tiny size, a run killed at any
-//! moment continues to the same files, `--task` runs only its run, the Slurm script names every
-//! task with the plan's sizes, and bad input is refused without changing anything.
+//! moment continues to the same files, `--task` runs only its run, a report with an earlier one
+//! is that of one directory holding every run, the Slurm script names every task with the plan's
+//! sizes, and bad input is refused without changing anything.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -409,6 +410,90 @@ fn task_runs_only_its_run_and_a_task_beyond_the_plan_changes_nothing() {
         dir.path().join("nowhere").to_str().unwrap(),
     ]);
     assert!(err.contains("holds no plan"), "{err}");
+}
+
+/// Copies a finished run's directory (its files, no subdirectories) into another plan's.
+fn copy_run(from: &Path, to: &Path, id: &str) {
+    let (src, dst) = (from.join("runs").join(id), to.join("runs").join(id));
+    std::fs::create_dir_all(&dst).unwrap();
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let path = entry.unwrap().path();
+        std::fs::copy(&path, dst.join(path.file_name().unwrap())).unwrap();
+    }
+}
+
+#[test]
+fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() {
+    let root = tempfile::tempdir().unwrap();
+    let [first, second, both] = ["first", "second", "both"].map(|d| root.path().join(d));
+    rili_ok(&run_args("coordinate", &first, TINY, &["--task", "3"]));
+    rili_ok(&run_args("coordinate", &second, TINY, &["--task", "4"]));
+    rili_ok(&["experiment", "report", first.to_str().unwrap()]);
+    // The same two runs, byte for byte, in one directory.
+    std::fs::create_dir_all(&both).unwrap();
+    std::fs::copy(first.join("plan.json"), both.join("plan.json")).unwrap();
+    copy_run(&first, &both, "circle-sac-s1");
+    copy_run(&second, &both, "circle-oracle-s1");
+
+    // Bad earlier reports are refused by name, and nothing is written.
+    let earlier = first.join("summary.json");
+    let text = read(&earlier);
+    let mut other: serde_json::Value = serde_json::from_str(&text).unwrap();
+    other["plan"]["experiment"] = "rapid".into();
+    let other_experiment = root.path().join("other-experiment.json");
+    std::fs::write(&other_experiment, other.to_string()).unwrap();
+    let mut other: serde_json::Value = serde_json::from_str(&text).unwrap();
+    other["plan"]["sizes"]["interactions"] = 70.into();
+    let other_sizes = root.path().join("other-sizes.json");
+    std::fs::write(&other_sizes, other.to_string()).unwrap();
+    let not_json = root.path().join("not.json");
+    std::fs::write(&not_json, "interaction,reward\n").unwrap();
+    let report_with = |file: &Path| {
+        rili_err(&[
+            "experiment",
+            "report",
+            second.to_str().unwrap(),
+            "--with",
+            file.to_str().unwrap(),
+        ])
+    };
+    let err = report_with(&other_experiment);
+    assert!(err.contains("reports the experiment rapid"), "{err}");
+    let err = report_with(&other_sizes);
+    assert!(err.contains("at other sizes or with other runs"), "{err}");
+    let err = report_with(&not_json);
+    assert!(err.contains("is not a report's summary.json"), "{err}");
+    let err = report_with(&root.path().join("nowhere.json"));
+    assert!(err.contains("nowhere.json"), "{err}");
+    assert!(
+        !second.join("summary.csv").exists(),
+        "a refused report writes nothing"
+    );
+    assert_eq!(read(&earlier), text, "the earlier report is not touched");
+
+    let merged = rili_ok(&[
+        "experiment",
+        "report",
+        second.to_str().unwrap(),
+        "--with",
+        earlier.to_str().unwrap(),
+    ]);
+    assert!(merged.contains("2 of 20 runs finished"), "{merged}");
+    rili_ok(&["experiment", "report", both.to_str().unwrap()]);
+    for file in [
+        "summary.csv",
+        "windows.csv",
+        "segments.csv",
+        "summary.json",
+        "coordinate-circle.svg",
+        "coordinate-circle-frozen.svg",
+    ] {
+        assert_eq!(
+            read(&second.join(file)),
+            read(&both.join(file)),
+            "{file}: the merged report differs from the one-directory report"
+        );
+    }
 }
 
 #[test]
