@@ -1,6 +1,7 @@
 //! `rili experiment`: every experiment runs and reports at a tiny size, a run killed at any
 //! moment continues to the same files, `--task` runs only its run, a report with an earlier one
-//! is that of one directory holding every run, the Slurm script names every task with the plan's
+//! is that of one directory holding every run, a command whose reader has gone ends by
+//! SIGPIPE without a panic, the Slurm script names every task with the plan's
 //! sizes, and bad input is refused without changing anything.
 
 use std::path::Path;
@@ -494,6 +495,23 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
             "{file}: the merged report differs from the one-directory report"
         );
     }
+}
+
+#[test]
+fn a_reader_that_has_gone_ends_the_command_as_cat_ends() {
+    use std::os::unix::process::ExitStatusExt;
+    // The pipe's reading end is closed before rili starts, so its first line meets EPIPE.
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_rili"))
+        .args(["experiment", "list"])
+        .stdout(writer)
+        .stderr(Stdio::piped())
+        .output()
+        .expect("the rili binary runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }
 
 #[test]
