@@ -66,9 +66,10 @@ pub fn prepare(dir: &Path, plan: &Plan) -> anyhow::Result<()> {
         }
         if stored != *plan {
             bail!(
-                "{} holds a plan of {} with other runs (made by another version of rili): choose another --out",
+                "{} holds a plan of {} with other runs (made by another version of rili): choose another --out (`rili experiment report` there `--with {}` keeps the runs planned alike)",
                 dir.display(),
-                stored.experiment
+                stored.experiment,
+                dir.join("summary.json").display()
             );
         }
         return Ok(());

@@ -118,8 +118,9 @@ pub struct RunOpts {
 pub struct ReportOpts {
     /// The plan's directory.
     pub dir: PathBuf,
-    /// An earlier report of the same plan (its summary.json), for the runs this directory has
-    /// not finished: runs made in other directories or on other machines (repeatable).
+    /// An earlier report of the same experiment and sizes (its summary.json), for the runs this
+    /// directory has not finished: runs made in other directories or on other machines, or
+    /// under an earlier version of the plan where they were planned as now (repeatable).
     #[arg(long = "with", value_name = "SUMMARY_JSON")]
     pub earlier: Vec<PathBuf>,
 }

@@ -360,7 +360,8 @@ struct Earlier {
     windows: Vec<WindowRow>,
 }
 
-/// Reads an earlier report and checks that it reports `plan`, the plan of `dir`.
+/// Reads an earlier report and checks that it reports the experiment of `plan`, the plan of
+/// `dir`, at its sizes.
 fn read_earlier(path: &Path, plan: &Plan, dir: &Path) -> anyhow::Result<Earlier> {
     let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let earlier: Earlier = serde_json::from_str(&text).with_context(|| {
@@ -378,9 +379,9 @@ fn read_earlier(path: &Path, plan: &Plan, dir: &Path) -> anyhow::Result<Earlier>
             plan.experiment
         );
     }
-    if earlier.plan != *plan {
+    if earlier.plan.sizes != plan.sizes {
         bail!(
-            "{} reports {} at other sizes or with other runs than the plan in {}",
+            "{} reports {} at other sizes than the plan in {}",
             path.display(),
             plan.experiment,
             dir.display()
@@ -389,9 +390,31 @@ fn read_earlier(path: &Path, plan: &Plan, dir: &Path) -> anyhow::Result<Earlier>
     Ok(earlier)
 }
 
+impl Earlier {
+    /// The earlier row and windows of `spec`, if this report has its run and the run was
+    /// planned there exactly as now (a plan of another version of rili may differ in some runs:
+    /// a variant added, a preset's keys changed; only the runs it planned alike are taken).
+    fn run(&self, spec: &RunSpec) -> Option<(&RunRow, impl Iterator<Item = &WindowRow>)> {
+        let alike = |r: &&RunSpec| {
+            RunSpec {
+                index: spec.index,
+                ..(*r).clone()
+            } == *spec
+        };
+        self.plan
+            .runs
+            .iter()
+            .find(|r| r.id == spec.id)
+            .filter(alike)?;
+        let row = self.runs.iter().find(|r| r.id == spec.id)?;
+        Some((row, self.windows.iter().filter(|w| w.id == spec.id)))
+    }
+}
+
 /// Aggregates the finished runs of the plan in `dir` and writes the report's files there. A run
-/// `dir` has not finished is taken from the first of the `earlier` reports that has it; an
-/// earlier report of another plan or other sizes is refused before anything is written.
+/// `dir` has not finished is taken from the first of the `earlier` reports that has it, planned
+/// as now; an earlier report of another experiment or other sizes is refused before anything is
+/// written.
 pub fn write(dir: &Path, earlier: &[PathBuf]) -> anyhow::Result<Report> {
     let plan = load_plan(dir)?;
     let earlier = earlier
@@ -408,12 +431,9 @@ pub fn write(dir: &Path, earlier: &[PathBuf]) -> anyhow::Result<Report> {
                 read_run(&plan, spec, &rd).with_context(|| format!("run {}", spec.id))?;
             runs.push(row);
             windows.extend(w);
-        } else if let Some((e, row)) = earlier
-            .iter()
-            .find_map(|e| Some((e, e.runs.iter().find(|r| r.id == spec.id)?)))
-        {
+        } else if let Some((row, w)) = earlier.iter().find_map(|e| e.run(spec)) {
             runs.push(row.clone());
-            windows.extend(e.windows.iter().filter(|w| w.id == spec.id).cloned());
+            windows.extend(w.cloned());
         } else {
             missing.push(spec.id.clone());
         }

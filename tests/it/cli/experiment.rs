@@ -461,7 +461,7 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
     let err = report_with(&other_experiment);
     assert!(err.contains("reports the experiment rapid"), "{err}");
     let err = report_with(&other_sizes);
-    assert!(err.contains("at other sizes or with other runs"), "{err}");
+    assert!(err.contains("at other sizes than the plan"), "{err}");
     let err = report_with(&not_json);
     assert!(err.contains("is not a report's summary.json"), "{err}");
     let err = report_with(&root.path().join("nowhere.json"));
@@ -495,6 +495,40 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
             "{file}: the merged report differs from the one-directory report"
         );
     }
+
+    // An earlier report of another version of the plan: its runs planned as now are taken (a
+    // run it planned otherwise, and not finished, changes nothing); a finished run it planned
+    // otherwise learned something else, and is reported missing.
+    let grown = |changed: &str, name: &str| {
+        let mut plan: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let runs = plan["plan"]["runs"].as_array_mut().unwrap();
+        let run = runs.iter_mut().find(|r| r["id"] == changed).unwrap();
+        run["config"] = serde_json::json!({"gamma": 0.9});
+        let path = root.path().join(name);
+        std::fs::write(&path, plan.to_string()).unwrap();
+        path
+    };
+    let other_unfinished = grown("circle-rili-s1", "other-unfinished.json");
+    let other_finished = grown("circle-sac-s1", "other-finished.json");
+    let with = |file: &Path| {
+        rili_ok(&[
+            "experiment",
+            "report",
+            second.to_str().unwrap(),
+            "--with",
+            file.to_str().unwrap(),
+        ])
+    };
+    let merged = with(&other_unfinished);
+    assert!(merged.contains("2 of 20 runs finished"), "{merged}");
+    assert_eq!(
+        read(&second.join("summary.json")),
+        read(&both.join("summary.json"))
+    );
+    let merged = with(&other_finished);
+    assert!(merged.contains("1 of 20 runs finished"), "{merged}");
+    let summary = read(&second.join("summary.csv"));
+    assert!(!summary.contains(",sac,"), "{summary}");
 }
 
 #[test]
