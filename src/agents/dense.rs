@@ -189,7 +189,7 @@ fn product(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>) -> Array2<f32> {
     out
 }
 
-/// `c ← α·a·b + β·c`: `gemm`'s kernels (AVX-512 where the CPU has it) for every product larger
+/// `c ← α·a·b + β·c`: `gemm`'s kernels (AVX2; AVX-512 with the `avx512` feature) for every product larger
 /// than 7 on a side whose operands are contiguous along their rows or their columns (all of the
 /// agents' products), ndarray's own `matrixmultiply` for the rest. The choice, the strides and
 /// the leading dimensions follow the rules by which ndarray 0.17 hands a product to BLAS. Runs

@@ -82,7 +82,8 @@ pub struct UpdateReport {
     /// Threads the backend computes on.
     pub threads: usize,
     /// burn's CPU backend: `ndarray+gemm` (the default: ndarray, with the dense layers'
-    /// products on gemm's kernels) or `flex` (feature `flex`).
+    /// products on gemm's AVX2 kernels), `ndarray+gemm-avx512` (feature `avx512` on a CPU with
+    /// AVX-512) or `flex` (feature `flex`).
     pub backend: &'static str,
     /// Whether this binary was built with optimisations.
     pub release: bool,
@@ -185,6 +186,8 @@ pub fn time_update(
         threads,
         backend: if cfg!(feature = "flex") {
             "flex"
+        } else if avx512_kernels() {
+            "ndarray+gemm-avx512"
         } else {
             "ndarray+gemm"
         },
@@ -241,4 +244,16 @@ fn matmul_gflops() -> f64 {
 /// products run on the calling thread).
 fn threads(two_threads: bool) -> usize {
     if two_threads { 2 } else { 1 }
+}
+
+/// Whether gemm runs its AVX-512 kernels: built with the `avx512` feature, on a CPU that has them.
+fn avx512_kernels() -> bool {
+    #[cfg(all(feature = "avx512", target_arch = "x86_64"))]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(all(feature = "avx512", target_arch = "x86_64")))]
+    {
+        false
+    }
 }

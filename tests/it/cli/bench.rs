@@ -41,8 +41,14 @@ fn check_report(report: &serde_json::Value, threads: u64, warmup: u64) {
         let expected = work / (gflops * threads as f64) * 1e3;
         assert!((floor - expected).abs() <= 1e-9 * expected, "{report}");
     }
+    #[cfg(target_arch = "x86_64")]
+    let avx512 = cfg!(feature = "avx512") && std::arch::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx512 = false;
     let backend = if cfg!(feature = "flex") {
         "flex"
+    } else if avx512 {
+        "ndarray+gemm-avx512"
     } else {
         "ndarray+gemm"
     };

@@ -131,8 +131,9 @@ fn a_bad_agent_config_is_refused_by_name() {
 
 /// sha256 of `interactions.csv` of `rili simulate --env circle --method rili --interactions 600
 /// --seed 3 --threads 1` (the paper preset, the spec's full-size networks), as written before
-/// the presets existed, on x86-64 CPUs whose widest float kernels are AVX2 with FMA (gemm picks
-/// its kernels by the CPU, and AVX-512 ones round some products' last bits otherwise).
+/// the presets existed: on every x86-64 CPU with AVX2 and FMA, AMD's and Intel's alike, unless
+/// the build has the `avx512` feature and the CPU AVX-512 (whose kernels round some products'
+/// last bits otherwise).
 const PAPER_600_AVX2: &str = "f418590bdfad2732e26a50430929d0da1830dd0954d469adfe2276500f5ed70b";
 
 fn paper_run(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
@@ -149,7 +150,9 @@ fn the_paper_presets_600_interactions_are_what_they_were_before_the_presets() {
     let csv = paper_run(dir.path(), "default", &[]);
     assert_eq!(csv.iter().filter(|b| **b == b'\n').count(), 601);
     #[cfg(target_arch = "x86_64")]
-    let known = !std::arch::is_x86_feature_detected!("avx512f");
+    let known = std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+        && !(cfg!(feature = "avx512") && std::arch::is_x86_feature_detected!("avx512f"));
     #[cfg(not(target_arch = "x86_64"))]
     let known = false;
     if known {
