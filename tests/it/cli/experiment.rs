@@ -423,6 +423,12 @@ fn copy_run(from: &Path, to: &Path, id: &str) {
     }
 }
 
+/// `rili experiment report DIR --with FILE`.
+fn with_args<'a>(dir: &'a Path, file: &'a Path) -> [&'a str; 5] {
+    let (dir, file) = (dir.to_str().unwrap(), file.to_str().unwrap());
+    ["experiment", "report", dir, "--with", file]
+}
+
 #[test]
 fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() {
     let root = tempfile::tempdir().unwrap();
@@ -449,15 +455,7 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
     std::fs::write(&other_sizes, other.to_string()).unwrap();
     let not_json = root.path().join("not.json");
     std::fs::write(&not_json, "interaction,reward\n").unwrap();
-    let report_with = |file: &Path| {
-        rili_err(&[
-            "experiment",
-            "report",
-            second.to_str().unwrap(),
-            "--with",
-            file.to_str().unwrap(),
-        ])
-    };
+    let report_with = |file: &Path| rili_err(&with_args(&second, file));
     let err = report_with(&other_experiment);
     assert!(err.contains("reports the experiment rapid"), "{err}");
     let err = report_with(&other_sizes);
@@ -472,13 +470,7 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
     );
     assert_eq!(read(&earlier), text, "the earlier report is not touched");
 
-    let merged = rili_ok(&[
-        "experiment",
-        "report",
-        second.to_str().unwrap(),
-        "--with",
-        earlier.to_str().unwrap(),
-    ]);
+    let merged = rili_ok(&with_args(&second, &earlier));
     assert!(merged.contains("2 of 20 runs finished"), "{merged}");
     rili_ok(&["experiment", "report", both.to_str().unwrap()]);
     for file in [
@@ -510,15 +502,7 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
     };
     let other_unfinished = grown("circle-rili-s1", "other-unfinished.json");
     let other_finished = grown("circle-sac-s1", "other-finished.json");
-    let with = |file: &Path| {
-        rili_ok(&[
-            "experiment",
-            "report",
-            second.to_str().unwrap(),
-            "--with",
-            file.to_str().unwrap(),
-        ])
-    };
+    let with = |file: &Path| rili_ok(&with_args(&second, file));
     let merged = with(&other_unfinished);
     assert!(merged.contains("2 of 20 runs finished"), "{merged}");
     assert_eq!(
