@@ -66,9 +66,10 @@ pub fn prepare(dir: &Path, plan: &Plan) -> anyhow::Result<()> {
         }
         if stored != *plan {
             bail!(
-                "{} holds a plan of {} with other runs (made by another version of rili): choose another --out (`rili experiment report` there `--with {}` keeps the runs planned alike)",
+                "{} holds a plan of {} with other runs (made by another version of rili): choose another --out; `rili experiment report {}`, then the new directory's report `--with {}`, keeps the runs planned alike",
                 dir.display(),
                 stored.experiment,
+                dir.display(),
                 dir.join("summary.json").display()
             );
         }

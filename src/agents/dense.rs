@@ -189,7 +189,20 @@ fn product(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>) -> Array2<f32> {
     out
 }
 
-/// `c ← α·a·b + β·c`: `gemm`'s kernels (AVX2; AVX-512 with the `avx512` feature) for every product larger
+/// Whether `gemm` runs its AVX-512 kernels: built with the `avx512` feature, on a CPU that has
+/// them. Otherwise its AVX2 kernels, whose results are the same on every x86-64 CPU with AVX2.
+pub fn avx512_kernels() -> bool {
+    #[cfg(all(feature = "avx512", target_arch = "x86_64"))]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(all(feature = "avx512", target_arch = "x86_64")))]
+    {
+        false
+    }
+}
+
+/// `c ← α·a·b + β·c`: `gemm`'s kernels ([`avx512_kernels`] says which) for every product larger
 /// than 7 on a side whose operands are contiguous along their rows or their columns (all of the
 /// agents' products), ndarray's own `matrixmultiply` for the rest. The choice, the strides and
 /// the leading dimensions follow the rules by which ndarray 0.17 hands a product to BLAS. Runs

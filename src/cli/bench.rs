@@ -184,13 +184,7 @@ pub fn time_update(
         p10_ms: at(0.1),
         p90_ms: at(0.9),
         threads,
-        backend: if cfg!(feature = "flex") {
-            "flex"
-        } else if avx512_kernels() {
-            "ndarray+gemm-avx512"
-        } else {
-            "ndarray+gemm"
-        },
+        backend: backend(),
         release: !cfg!(debug_assertions),
         matmul_gflops,
         products_gflop,
@@ -246,14 +240,18 @@ fn threads(two_threads: bool) -> usize {
     if two_threads { 2 } else { 1 }
 }
 
-/// Whether gemm runs its AVX-512 kernels: built with the `avx512` feature, on a CPU that has them.
-fn avx512_kernels() -> bool {
-    #[cfg(all(feature = "avx512", target_arch = "x86_64"))]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(all(feature = "avx512", target_arch = "x86_64")))]
-    {
-        false
+/// The backend's name in the report.
+#[cfg(feature = "flex")]
+fn backend() -> &'static str {
+    "flex"
+}
+
+/// The backend's name in the report, with the dense layer's kernels.
+#[cfg(not(feature = "flex"))]
+fn backend() -> &'static str {
+    if crate::agents::dense::avx512_kernels() {
+        "ndarray+gemm-avx512"
+    } else {
+        "ndarray+gemm"
     }
 }
