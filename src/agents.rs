@@ -142,6 +142,11 @@ pub struct AgentConfig {
     /// step raise the update-to-data ratio of the critics).
     #[config(default = 1)]
     pub critic_updates: usize,
+    /// The policy and critics also read the step's share of the interaction, `t / H` (0 at
+    /// home), after the state (time-aware values, Pardo et al. 2018): the state alone cannot
+    /// tell the last step, after which the ego goes home, from the others.
+    #[config(default = false)]
+    pub time_input: bool,
     /// Seed of the initial weights.
     #[config(default = 0)]
     pub seed: u64,

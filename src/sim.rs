@@ -357,7 +357,7 @@ impl Simulation {
                 Policy::Agent(agent) => agent.latent(p.history.make_contiguous(), rng),
                 Policy::Zero | Policy::Random | Policy::Greedy => Vec::new(),
             };
-            for _ in 0..spec.horizon {
+            for t in 0..spec.horizon {
                 let oracle = self.env.oracle();
                 record.states.extend_from_slice(self.env.state());
                 match &mut self.policy {
@@ -372,7 +372,7 @@ impl Simulation {
                         }
                     }
                     Policy::Agent(agent) => {
-                        action = agent.act(self.env.state(), &latent, &oracle, mode, rng);
+                        action = agent.act(t, self.env.state(), &latent, &oracle, mode, rng);
                     }
                 }
                 let step = self.env.step(&action);

@@ -112,7 +112,7 @@ impl Agent {
             }),
         };
         let sac = Sac::new(
-            s + latent_dim + oracle_dim,
+            s + usize::from(config.time_input) + latent_dim + oracle_dim,
             spec.action_dim,
             spec.action_bound,
             settings,
@@ -232,6 +232,7 @@ impl Agent {
             plain: Default::default(),
             rep,
             rep_reward_scale: self.config.rep_reward_scale as f32,
+            time_input: self.config.time_input,
             device: self.device.clone().inner(),
         }
     }
@@ -244,13 +245,14 @@ impl Agent {
     /// One action; see [`Planner::act`].
     pub fn act(
         &self,
+        step: usize,
         state: &[f32],
         latent: &[f32],
         oracle: &[f32],
         mode: Mode,
         rng: &mut SeededRng,
     ) -> Vec<f32> {
-        self.planner().act(state, latent, oracle, mode, rng)
+        self.planner().act(step, state, latent, oracle, mode, rng)
     }
 
     /// A whole interaction planned ahead; see [`Planner::plan`].
@@ -404,9 +406,14 @@ impl Agent {
             } else {
                 &[][..]
             };
-            for step in 0..self.spec.horizon {
+            let h = self.spec.horizon;
+            let time = self.config.time_input;
+            for step in 0..h {
                 t.obs
                     .extend_from_slice(&cur.states[step * s..(step + 1) * s]);
+                if time {
+                    t.obs.push(time_share(step, h));
+                }
                 t.obs.extend_from_slice(lat);
                 if oracle {
                     t.obs
@@ -415,9 +422,12 @@ impl Agent {
                 t.actions
                     .extend_from_slice(&cur.actions[step * a..(step + 1) * a]);
                 let mut r = cur.rewards[step];
-                if step + 1 < self.spec.horizon {
+                if step + 1 < h {
                     t.next_obs
                         .extend_from_slice(&cur.states[(step + 1) * s..(step + 2) * s]);
+                    if time {
+                        t.next_obs.push(time_share(step + 1, h));
+                    }
                     t.next_obs.extend_from_slice(lat);
                     if oracle {
                         t.next_obs
@@ -426,6 +436,9 @@ impl Agent {
                 } else {
                     // Never cut at the boundary: bootstrap into the next interaction's start.
                     t.next_obs.extend_from_slice(&self.spec.home);
+                    if time {
+                        t.next_obs.push(time_share(0, h));
+                    }
                     t.next_obs.extend_from_slice(next_lat);
                     if oracle {
                         t.next_obs.extend_from_slice(&cur.next_oracle);
@@ -455,6 +468,12 @@ impl Agent {
 pub fn default_target_entropy(action_dim: usize, bound: f32) -> f64 {
     let dim = action_dim as f64;
     -dim + dim * f64::from(bound).ln()
+}
+
+/// The step's share of the interaction, `t / H`, that [`AgentConfig::time_input`] adds to what
+/// the policy and critics read.
+pub(super) fn time_share(step: usize, horizon: usize) -> f32 {
+    step as f32 / horizon as f32
 }
 
 fn latent_dim(method: Method, config: &AgentConfig) -> usize {

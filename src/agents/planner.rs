@@ -7,7 +7,7 @@ use burn::prelude::*;
 use rand::Rng;
 
 use super::Method;
-use super::agent::{Mode, Plan};
+use super::agent::{Mode, Plan, time_share};
 use super::lili::LiliNets;
 use super::memory::Interaction;
 use super::nets::{matrix, normal_vec, values};
@@ -37,6 +37,8 @@ pub struct Planner {
     pub(super) rep: PlannerRep,
     /// The factor on τ's rewards where they enter the encoders (`AgentConfig::rep_reward_scale`).
     pub(super) rep_reward_scale: f32,
+    /// Whether the policy reads the step's share of the interaction (`AgentConfig::time_input`).
+    pub(super) time_input: bool,
     pub(super) device: Device,
 }
 
@@ -89,9 +91,11 @@ impl Planner {
         }
     }
 
-    /// One action for the current state, the interaction's latent and the Oracle's view.
+    /// One action at `step` of the interaction (0 at home) for the current state, the
+    /// interaction's latent and the Oracle's view.
     pub fn act(
         &self,
+        step: usize,
         state: &[f32],
         latent: &[f32],
         oracle: &[f32],
@@ -102,8 +106,7 @@ impl Planner {
         if mode == Mode::Explore && self.exploring {
             return self.random_action(rng);
         }
-        let mut obs = Vec::with_capacity(state.len() + latent.len() + oracle.len());
-        obs.extend_from_slice(state);
+        let mut obs = self.observation(step, state);
         obs.extend_from_slice(latent);
         if self.method == Method::Oracle {
             obs.extend_from_slice(oracle);
@@ -119,6 +122,16 @@ impl Planner {
         values(action)
     }
 
+    /// What the policy reads before the latent: the state, then with `time_input` the step's
+    /// share of the interaction.
+    fn observation(&self, step: usize, state: &[f32]) -> Vec<f32> {
+        let mut obs = state.to_vec();
+        if self.time_input {
+            obs.push(time_share(step, self.spec.horizon));
+        }
+        obs
+    }
+
     fn random_action(&self, rng: &mut SeededRng) -> Vec<f32> {
         let b = self.spec.action_bound;
         (0..self.spec.action_dim)
@@ -130,6 +143,7 @@ impl Planner {
     /// actions to rounding, drawing the same random numbers.
     fn act_plain(
         &self,
+        step: usize,
         state: &[f32],
         latent: &[f32],
         mode: Mode,
@@ -139,7 +153,8 @@ impl Planner {
             return self.random_action(rng);
         }
         let actor = self.plain.get_or_init(|| self.actor.plain());
-        let obs = [state, latent].concat();
+        let mut obs = self.observation(step, state);
+        obs.extend_from_slice(latent);
         match mode {
             Mode::Greedy => actor.greedy(&obs),
             Mode::Explore | Mode::Sample => {
@@ -168,8 +183,8 @@ impl Planner {
         let mut state = self.spec.home.clone();
         let mut states = state.clone();
         let mut actions = Vec::new();
-        for _ in 0..self.spec.horizon {
-            let a = self.act_plain(&state, &latent, mode, rng);
+        for step in 0..self.spec.horizon {
+            let a = self.act_plain(step, &state, &latent, mode, rng);
             state = transition(&state, &a);
             states.extend_from_slice(&state);
             actions.extend_from_slice(&a);

@@ -137,6 +137,7 @@ mod tests {
             "auto_alpha",
             "target_entropy",
             "critic_updates",
+            "time_input",
         ] {
             assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
         }
@@ -309,7 +310,7 @@ mod tests {
         // The same actor for the same seed; the critics carry norms besides.
         let mut rng = SeededRng::seed_from_u64(1);
         let act = |x: &Agent, rng: &mut SeededRng| {
-            x.act(&[0.3, -0.2], &[], &[], super::super::Mode::Greedy, rng)
+            x.act(0, &[0.3, -0.2], &[], &[], super::super::Mode::Greedy, rng)
         };
         assert_eq!(act(&a, &mut rng), act(&b, &mut rng));
         assert!(b.sac.critics.num_params() > a.sac.critics.num_params());

@@ -26,7 +26,11 @@ fn agent(method: Method, env: EnvKind, config: AgentConfig) -> Agent {
 }
 
 fn filled(method: Method, n: usize) -> (Agent, SeededRng) {
-    let mut a = agent(method, EnvKind::Circle, small());
+    filled_with(method, small(), n)
+}
+
+fn filled_with(method: Method, config: AgentConfig, n: usize) -> (Agent, SeededRng) {
+    let mut a = agent(method, EnvKind::Circle, config);
     let mut rng = SeededRng::seed_from_u64(7);
     fill_memory(&mut a, EnvKind::Circle, n, &mut rng);
     (a, rng)
@@ -132,7 +136,7 @@ fn a_checkpoint_round_trip_reproduces_the_next_actions() {
             x.update(&mut r);
             let latent = x.latent(&history, &mut r);
             (0..10)
-                .flat_map(|_| x.act(&[0.0, 0.5], &latent, &[0.1, 0.2], Mode::Sample, &mut r))
+                .flat_map(|_| x.act(0, &[0.0, 0.5], &latent, &[0.1, 0.2], Mode::Sample, &mut r))
                 .collect::<Vec<f32>>()
         };
         assert_eq!(act(&mut a, 9), act(&mut b, 9), "{method}");
@@ -217,7 +221,7 @@ fn actions_stay_in_the_box_and_explore_at_first() {
     let mut rng = SeededRng::seed_from_u64(3);
     assert!(a.exploring());
     for mode in [Mode::Explore, Mode::Sample, Mode::Greedy] {
-        let act = a.act(&spec.home, &[], &[], mode, &mut rng);
+        let act = a.act(0, &spec.home, &[], &[], mode, &mut rng);
         assert_eq!(act.len(), 3);
         assert!(act.iter().all(|x| x.abs() <= spec.action_bound), "{act:?}");
     }
@@ -245,8 +249,13 @@ fn a_plan_holds_every_state_and_action_of_the_interaction() {
 
 #[test]
 fn planning_on_plain_arrays_gives_the_actions_of_the_tensor_actor() {
-    for method in [Method::Rili, Method::Lili, Method::Sac] {
-        let (mut a, mut rng) = filled(method, 60);
+    for (method, time) in [
+        (Method::Rili, false),
+        (Method::Lili, false),
+        (Method::Sac, false),
+        (Method::Rili, true),
+    ] {
+        let (mut a, mut rng) = filled_with(method, small().with_time_input(time), 60);
         for _ in 0..3 {
             a.update(&mut rng);
         }
@@ -260,7 +269,7 @@ fn planning_on_plain_arrays_gives_the_actions_of_the_tensor_actor() {
             assert_eq!(plan.latent, latent);
             let mut state = a.spec.home.clone();
             for (t, planned) in plan.actions.chunks(2).enumerate() {
-                let act = a.act(&state, &latent, &[], mode, &mut rng);
+                let act = a.act(t, &state, &latent, &[], mode, &mut rng);
                 for (p, q) in planned.iter().zip(&act) {
                     assert!(
                         (p - q).abs() < 1e-5,
@@ -270,6 +279,53 @@ fn planning_on_plain_arrays_gives_the_actions_of_the_tensor_actor() {
                 state = step(&state, planned);
             }
         }
+    }
+}
+
+#[test]
+fn time_input_gives_policy_and_critics_the_steps_share_of_the_interaction() {
+    for method in [Method::Rili, Method::Oracle] {
+        let (plain, _) = filled(method, 60);
+        let (a, mut rng) = filled_with(method, small().with_time_input(true), 60);
+        let windows = a.memory.sample(3, &mut rng);
+        let latents = vec![0.5; 2 * windows.len() * a.latent_dim()];
+        let (with, without) = (
+            a.transitions(&windows, &latents),
+            plain.transitions(&windows, &latents),
+        );
+        let dim = without.obs.len() / without.rewards.len();
+        assert_eq!(with.obs.len(), with.rewards.len() * (dim + 1), "{method:?}");
+        for (n, (row, next)) in with
+            .obs
+            .chunks(dim + 1)
+            .zip(with.next_obs.chunks(dim + 1))
+            .enumerate()
+        {
+            let step = n % HORIZON;
+            // The state (2 numbers), the share t / H, then what the paper's agent reads.
+            let (plain_row, plain_next) = (
+                &without.obs[n * dim..(n + 1) * dim],
+                &without.next_obs[n * dim..(n + 1) * dim],
+            );
+            assert_eq!(row[2], step as f32 / HORIZON as f32, "{method:?} row {n}");
+            let next_share = if step + 1 == HORIZON {
+                0.0
+            } else {
+                (step + 1) as f32 / HORIZON as f32
+            };
+            assert_eq!(next[2], next_share, "{method:?} row {n}: home starts at 0");
+            assert_eq!([&row[..2], &row[3..]].concat(), plain_row);
+            assert_eq!([&next[..2], &next[3..]].concat(), plain_next);
+        }
+        assert_eq!(with.rewards, without.rewards);
+        // The policy reads it: the same state and latent at another step, another action.
+        let latent = vec![0.5; a.latent_dim()];
+        let oracle = [0.1, 0.2];
+        let r = || SeededRng::seed_from_u64(1);
+        let at = |step| a.act(step, &[0.0, 0.5], &latent, &oracle, Mode::Greedy, &mut r());
+        assert_ne!(at(0), at(9), "{method:?}");
+        let still = |step| plain.act(step, &[0.0, 0.5], &latent, &oracle, Mode::Greedy, &mut r());
+        assert_eq!(still(0), still(9), "{method:?} without time_input");
     }
 }
 
