@@ -147,6 +147,11 @@ pub struct AgentConfig {
     /// tell the last step, after which the ego goes home, from the others.
     #[config(default = false)]
     pub time_input: bool,
+    /// Steps of reward in each TD target before bootstrapping (1 as the paper): the target of
+    /// step t sums the rewards of steps t..t+n (discounted), never past the interaction's end,
+    /// and bootstraps with `γ^k` from where it stops (n-step returns).
+    #[config(default = 1)]
+    pub n_step: usize,
     /// Seed of the initial weights.
     #[config(default = 0)]
     pub seed: u64,

@@ -457,8 +457,44 @@ impl Agent {
                 t.rewards.push(r * self.config.sac_reward_scale as f32);
             }
         }
+        if self.config.n_step > 1 {
+            n_step_returns(
+                &mut t,
+                self.spec.horizon,
+                self.config.n_step,
+                self.config.gamma,
+            );
+        }
         t
     }
+}
+
+/// Turns one-step transitions into n-step ones, interaction by interaction (`horizon` rows
+/// each): the reward of step t becomes `Σ_{j<k} γ^j r_{t+j}` with `k = min(n, horizon − t)`,
+/// its next observation that of step `t + k − 1`, and its discount `γ^k`.
+pub(super) fn n_step_returns(t: &mut Transitions, horizon: usize, n: usize, gamma: f64) {
+    let rows = t.rewards.len();
+    let od = t.obs.len() / rows;
+    let (mut rewards, mut next_obs) = (
+        Vec::with_capacity(rows),
+        Vec::with_capacity(t.next_obs.len()),
+    );
+    t.discounts.clear();
+    for start in (0..rows).step_by(horizon) {
+        for step in 0..horizon {
+            let k = n.min(horizon - step);
+            let row = start + step;
+            let sum: f64 = (0..k)
+                .map(|j| gamma.powi(j as i32) * f64::from(t.rewards[row + j]))
+                .sum();
+            rewards.push(sum as f32);
+            let last = row + k - 1;
+            next_obs.extend_from_slice(&t.next_obs[last * od..(last + 1) * od]);
+            t.discounts.push(gamma.powi(k as i32) as f32);
+        }
+    }
+    t.rewards = rewards;
+    t.next_obs = next_obs;
 }
 
 /// The target entropy of automatic α when none is given: the usual −dim(A) for actions in

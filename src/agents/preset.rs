@@ -138,6 +138,7 @@ mod tests {
             "target_entropy",
             "critic_updates",
             "time_input",
+            "n_step",
         ] {
             assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
         }

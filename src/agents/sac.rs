@@ -166,6 +166,9 @@ pub struct Transitions {
     pub rewards: Vec<f32>,
     /// Next observations: `n × obs_dim`.
     pub next_obs: Vec<f32>,
+    /// The discount of each next observation's value, `γ^k` for a reward summed over `k`
+    /// steps (n-step returns); empty: `γ` for every row.
+    pub discounts: Vec<f32>,
 }
 
 /// The losses of one SAC update.
@@ -485,7 +488,11 @@ impl Sac {
         let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        rewards + soft.mul_scalar(s.gamma)
+        if batch.discounts.is_empty() {
+            rewards + soft.mul_scalar(s.gamma)
+        } else {
+            rewards + soft * matrix(batch.discounts.clone(), n, 1, &self.inner)
+        }
     }
 
     /// A critic step and a target update on `batch` without an actor step: the extra critic
@@ -555,7 +562,12 @@ impl Sac {
         let alpha = self.alpha();
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        let y = Tensor::from_inner(rewards + soft.mul_scalar(s.gamma));
+        let discounted = if batch.discounts.is_empty() {
+            soft.mul_scalar(s.gamma)
+        } else {
+            soft * matrix(batch.discounts.clone(), n, 1, &self.inner)
+        };
+        let y = Tensor::from_inner(rewards + discounted);
         let obs = matrix(batch.obs.clone(), n, od, &self.device);
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
         let (q1, q2) = self.critics.forward(obs.clone(), actions);

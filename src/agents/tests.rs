@@ -330,6 +330,48 @@ fn time_input_gives_policy_and_critics_the_steps_share_of_the_interaction() {
 }
 
 #[test]
+fn n_step_targets_sum_rewards_to_the_interactions_end_at_most() {
+    let (plain, _) = filled(Method::Oracle, 60);
+    let (a, mut rng) = filled_with(Method::Oracle, small().with_n_step(4), 60);
+    let windows = a.memory.sample(3, &mut rng);
+    let (one, four) = (
+        plain.transitions(&windows, &[]),
+        a.transitions(&windows, &[]),
+    );
+    assert!(
+        one.discounts.is_empty(),
+        "one step: γ for every row, as the paper"
+    );
+    let od = one.obs.len() / one.rewards.len();
+    let g = a.config.gamma;
+    for row in 0..one.rewards.len() {
+        let step = row % HORIZON;
+        let k = 4.min(HORIZON - step);
+        let want: f64 = (0..k)
+            .map(|j| g.powi(j as i32) * f64::from(one.rewards[row + j]))
+            .sum();
+        assert!(
+            (f64::from(four.rewards[row]) - want).abs() < 1e-3,
+            "row {row}"
+        );
+        assert_eq!(four.discounts[row], g.powi(k as i32) as f32, "row {row}");
+        let last = row + k - 1;
+        assert_eq!(
+            four.next_obs[row * od..(row + 1) * od],
+            one.next_obs[last * od..(last + 1) * od],
+            "row {row} bootstraps from step {}",
+            step + k
+        );
+    }
+    assert_eq!((four.obs, four.actions), (one.obs, one.actions));
+    // The last steps stop at the interaction's end: step 9 keeps its one-step target.
+    assert_eq!(four.rewards[HORIZON - 1], one.rewards[HORIZON - 1]);
+    // A learning step runs on it.
+    let mut a = a;
+    assert!(a.update(&mut rng).is_some_and(|l| l.sac.critic.is_finite()));
+}
+
+#[test]
 fn sili_rewards_the_partner_for_keeping_its_strategy() {
     let (a, mut rng) = filled(Method::Sili, 60);
     let windows = a.memory.sample(2, &mut rng);
