@@ -157,7 +157,8 @@ pub struct Group {
 }
 
 impl Report {
-    /// A few lines on what was written and what is missing.
+    /// What was written, a table of the finished groups ([`Report::groups_table`]) and what
+    /// is missing.
     pub fn describe(&self, dir: &Path) -> String {
         let mut out = format!(
             "{}: {} of {} runs finished; wrote summary.csv, windows.csv, segments.csv, summary.json",
@@ -169,6 +170,10 @@ impl Report {
             out += &format!(", {f}");
         }
         out += &format!(" in {}", dir.display());
+        if !self.groups.is_empty() {
+            out += "\n";
+            out += &self.groups_table();
+        }
         if !self.missing.is_empty() {
             let shown: Vec<&str> = self.missing.iter().take(8).map(String::as_str).collect();
             out += &format!(
@@ -183,6 +188,52 @@ impl Report {
             );
         }
         out
+    }
+
+    /// A line per environment, method and variant: the seeds finished, and the mean reward
+    /// over the last 1,000 learning interactions and over the whole learning phase as mean ±
+    /// standard error over those seeds (± only from two seeds on), in aligned columns.
+    pub fn groups_table(&self) -> String {
+        let pm = |(m, se): (f64, f64), seeds: usize| {
+            if seeds > 1 {
+                format!("{m:.1} ± {se:.1}")
+            } else {
+                format!("{m:.1}")
+            }
+        };
+        let mut rows = vec![[
+            "env".to_string(),
+            "method".to_string(),
+            "variant".to_string(),
+            "seeds".to_string(),
+            "last 1,000".to_string(),
+            "whole run".to_string(),
+        ]];
+        for g in &self.groups {
+            rows.push([
+                g.env.clone(),
+                g.method.clone(),
+                g.variant.clone().unwrap_or_else(|| "-".to_string()),
+                g.seeds.to_string(),
+                pm(g.mean_reward_last_1000, g.seeds),
+                pm(g.mean_reward, g.seeds),
+            ]);
+        }
+        let widths: Vec<usize> = (0..6)
+            .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+            .collect();
+        let lines: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let cells: Vec<String> = r
+                    .iter()
+                    .zip(&widths)
+                    .map(|(cell, w)| format!("{cell:<w$}"))
+                    .collect();
+                cells.join("  ").trim_end().to_string()
+            })
+            .collect();
+        lines.join("\n")
     }
 }
 
@@ -572,6 +623,43 @@ pub fn figure_path(dir: &Path, name: &str) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_groups_table_gives_each_group_its_seeds_and_means_in_columns() {
+        use crate::experiments::plan::{Experiment, Plan, Sizes};
+        let group = |variant: Option<&str>, seeds, last, whole| Group {
+            env: "circle".into(),
+            method: "rili".into(),
+            variant: variant.map(String::from),
+            seeds,
+            mean_reward: whole,
+            mean_reward_last_1000: last,
+            segments: BTreeMap::new(),
+            extra: BTreeMap::new(),
+        };
+        let report = Report {
+            plan: Plan::new(Experiment::Fast, Sizes::paper()),
+            runs: Vec::new(),
+            windows: Vec::new(),
+            missing: Vec::new(),
+            groups: vec![
+                group(Some("paper"), 3, (-684.25, 71.32), (-815.6, 16.44)),
+                group(Some("explore-100"), 1, (-497.14, 0.0), (-739.1, 0.0)),
+                group(None, 2, (-5.0, 0.5), (-6.0, 0.25)),
+            ],
+            figures: Vec::new(),
+        };
+        assert_eq!(
+            report.groups_table(),
+            [
+                "env     method  variant      seeds  last 1,000     whole run",
+                "circle  rili    paper        3      -684.2 ± 71.3  -815.6 ± 16.4",
+                "circle  rili    explore-100  1      -497.1         -739.1",
+                "circle  rili    -            2      -5.0 ± 0.5     -6.0 ± 0.2",
+            ]
+            .join("\n")
+        );
+    }
 
     #[test]
     fn means_standard_errors_and_windows() {

@@ -156,6 +156,47 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
             summary["missing"].as_array().unwrap().len(),
             planned - selected
         );
+        // The printed table: a line per group of summary.json, its seeds and its means.
+        let lines: Vec<Vec<&str>> = out
+            .lines()
+            .map(|l| {
+                l.split("  ")
+                    .map(str::trim)
+                    .filter(|c| !c.is_empty())
+                    .collect()
+            })
+            .collect();
+        let head = [
+            "env",
+            "method",
+            "variant",
+            "seeds",
+            "last 1,000",
+            "whole run",
+        ];
+        assert!(lines.iter().any(|l| l[..] == head), "{name}: {out}");
+        for g in summary["groups"].as_array().unwrap() {
+            let mean = |key: &str| {
+                let (m, se) = (g[key][0].as_f64().unwrap(), g[key][1].as_f64().unwrap());
+                if g["seeds"].as_u64().unwrap() > 1 {
+                    format!("{m:.1} ± {se:.1}")
+                } else {
+                    format!("{m:.1}")
+                }
+            };
+            let want = [
+                g["env"].as_str().unwrap().to_string(),
+                g["method"].as_str().unwrap().to_string(),
+                g["variant"].as_str().unwrap_or("-").to_string(),
+                g["seeds"].to_string(),
+                mean("mean_reward_last_1000"),
+                mean("mean_reward"),
+            ];
+            assert!(
+                lines.iter().any(|l| l[..] == want),
+                "{name}: no {want:?} in {out}"
+            );
+        }
         for f in figures {
             for ext in ["png", "svg"] {
                 let path = dir.join(format!("{f}.{ext}"));
