@@ -147,9 +147,9 @@ pub struct AgentConfig {
     /// tell the last step, after which the ego goes home, from the others.
     #[config(default = false)]
     pub time_input: bool,
-    /// Steps of reward in each TD target before bootstrapping (1 as the paper): the target of
-    /// step t sums the rewards of steps t..t+n (discounted), never past the interaction's end,
-    /// and bootstraps with `γ^k` from where it stops (n-step returns).
+    /// Steps of reward in each TD target before bootstrapping (1 as the paper, at least 1): the
+    /// target of step t sums the discounted rewards of its k = min(n, H − t) steps, never past
+    /// the interaction's end, and bootstraps with `γ^k` from where they stop (n-step returns).
     #[config(default = 1)]
     pub n_step: usize,
     /// Seed of the initial weights.

@@ -472,14 +472,13 @@ impl Agent {
 /// Turns one-step transitions into n-step ones, interaction by interaction (`horizon` rows
 /// each): the reward of step t becomes `Σ_{j<k} γ^j r_{t+j}` with `k = min(n, horizon − t)`,
 /// its next observation that of step `t + k − 1`, and its discount `γ^k`.
-pub(super) fn n_step_returns(t: &mut Transitions, horizon: usize, n: usize, gamma: f64) {
+fn n_step_returns(t: &mut Transitions, horizon: usize, n: usize, gamma: f64) {
     let rows = t.rewards.len();
     let od = t.obs.len() / rows;
     let (mut rewards, mut next_obs) = (
         Vec::with_capacity(rows),
         Vec::with_capacity(t.next_obs.len()),
     );
-    t.discounts.clear();
     for start in (0..rows).step_by(horizon) {
         for step in 0..horizon {
             let k = n.min(horizon - step);

@@ -95,8 +95,17 @@ impl AgentConfig {
             }
             fields.insert(key.clone(), value.clone());
         }
-        serde_json::from_value(merged)
-            .map_err(|e| format!("a hyper-parameter has the wrong type: {e}"))
+        let config: AgentConfig = serde_json::from_value(merged)
+            .map_err(|e| format!("a hyper-parameter has the wrong type: {e}"))?;
+        for (key, value) in [
+            ("critic_updates", config.critic_updates),
+            ("n_step", config.n_step),
+        ] {
+            if value == 0 {
+                return Err(format!("{key} must be at least 1, not 0"));
+            }
+        }
+        Ok(config)
     }
 }
 
@@ -209,6 +218,13 @@ mod tests {
             .with_overrides(wrong.as_object().unwrap())
             .unwrap_err();
         assert!(err.contains("wrong type"), "{err}");
+        for key in ["critic_updates", "n_step"] {
+            let zero = serde_json::json!({ key: 0 });
+            let err = AgentConfig::new()
+                .with_overrides(zero.as_object().unwrap())
+                .unwrap_err();
+            assert_eq!(err, format!("{key} must be at least 1, not 0"));
+        }
     }
 
     #[test]

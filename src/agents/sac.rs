@@ -470,7 +470,6 @@ impl Sac {
     ) -> Tensor<2> {
         let n = batch.rewards.len();
         let od = self.obs_dim;
-        let s = &self.settings;
         let (rows, extra) = next_rows(batch, od);
         let actor_now = self.actor.valid();
         let (mut next_mean, mut next_log_std) = (mean, log_std);
@@ -488,10 +487,17 @@ impl Sac {
         let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
+        rewards + self.discounted(batch, soft)
+    }
+
+    /// The next observations' values times their discounts: `γ` for every row, or each row's
+    /// own `γ^k` for n-step returns.
+    fn discounted(&self, batch: &Transitions, values: Tensor<2>) -> Tensor<2> {
         if batch.discounts.is_empty() {
-            rewards + soft.mul_scalar(s.gamma)
+            values.mul_scalar(self.settings.gamma)
         } else {
-            rewards + soft * matrix(batch.discounts.clone(), n, 1, &self.inner)
+            let n = batch.discounts.len();
+            values * matrix(batch.discounts.clone(), n, 1, &self.inner)
         }
     }
 
@@ -562,12 +568,7 @@ impl Sac {
         let alpha = self.alpha();
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
         let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        let discounted = if batch.discounts.is_empty() {
-            soft.mul_scalar(s.gamma)
-        } else {
-            soft * matrix(batch.discounts.clone(), n, 1, &self.inner)
-        };
-        let y = Tensor::from_inner(rewards + discounted);
+        let y = Tensor::from_inner(rewards + self.discounted(batch, soft));
         let obs = matrix(batch.obs.clone(), n, od, &self.device);
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
         let (q1, q2) = self.critics.forward(obs.clone(), actions);
