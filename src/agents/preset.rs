@@ -76,6 +76,22 @@ impl AgentConfig {
         "sili_scale",
     ];
 
+    /// The keys whose values differ from `base`'s, with this configuration's values: the
+    /// overrides that make `base` into this one.
+    pub fn differences(&self, base: &AgentConfig) -> serde_json::Map<String, serde_json::Value> {
+        let (mine, base) = (
+            serde_json::to_value(self).expect("configs serialise"),
+            serde_json::to_value(base).expect("configs serialise"),
+        );
+        let (Some(mine), Some(base)) = (mine.as_object(), base.as_object()) else {
+            unreachable!("a config serialises to an object");
+        };
+        mine.iter()
+            .filter(|(k, v)| base.get(*k) != Some(*v))
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect()
+    }
+
     /// This configuration with the keys of `overrides` replaced; a key `AgentConfig` does not
     /// have is an error naming it (rather than a silent typo).
     pub fn with_overrides(

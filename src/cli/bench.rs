@@ -1,15 +1,16 @@
 //! `rili bench update`: times one learning update (a representation and a SAC step).
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::rng::SeededRng;
-use anyhow::ensure;
+use anyhow::{Context, ensure};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::agents::fill_memory;
 use crate::agents::nets::multiply_adds;
-use crate::agents::{Agent, AgentConfig, Method};
+use crate::agents::{Agent, AgentConfig, Method, Preset};
 use crate::envs::{EnvConfig, EnvKind};
 
 /// Options of `rili bench`.
@@ -43,6 +44,14 @@ pub enum What {
         /// side). Default: 2 when the machine has two cores or more.
         #[arg(long, default_value_t = super::default_threads(), value_parser = clap::value_parser!(u8).range(1..=2))]
         threads: u8,
+        /// The preset of hyper-parameters of the agent timed (`paper` is the spec's).
+        #[arg(long, value_enum, default_value_t = Preset::Paper)]
+        preset: Preset,
+        /// A JSON file of agent hyper-parameters (any subset of `AgentConfig`) over those of
+        /// the preset, as `rili simulate --agent-config` reads it: the cost of an update with
+        /// `critic_updates`, `critic_layer_norm` and the like.
+        #[arg(long)]
+        agent_config: Option<PathBuf>,
     },
     /// The study server under load: bots play tag over HTTP while the robots learn.
     Serve {
@@ -73,6 +82,10 @@ pub struct UpdateReport {
     pub iters: u64,
     /// Untimed updates before them.
     pub warmup: u64,
+    /// The preset the agent's hyper-parameters start from.
+    pub preset: String,
+    /// The agent's hyper-parameters where they differ from the paper's (`{}` for the paper's).
+    pub config: serde_json::Map<String, serde_json::Value>,
     /// Median milliseconds per update.
     pub ms_per_update: f64,
     /// 10th and 90th percentiles, milliseconds.
@@ -110,7 +123,17 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             iters,
             warmup,
             threads,
-        } => serde_json::to_string(&time_update(method, env, warmup, iters, threads == 2)?)?,
+            preset,
+            agent_config,
+        } => {
+            let config = match &agent_config {
+                Some(path) => super::simulate::load_agent_config(path, &preset.config())
+                    .with_context(|| format!("--agent-config {}", path.display()))?,
+                None => preset.config(),
+            };
+            let report = time_update(method, env, preset, config, warmup, iters, threads == 2)?;
+            serde_json::to_string(&report)?
+        }
         What::Serve {
             participants,
             interactions,
@@ -132,18 +155,22 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Times `iters` updates of a `method` agent whose memory holds 300 random interactions, after
-/// `warmup` untimed ones, on one thread or two ([`Agent::set_two_threads`]). Long warm-ups print
-/// their progress to stderr.
+/// Times `iters` updates of a `method` agent with the hyper-parameters `config` (`preset`'s,
+/// with any overrides), whose memory holds 300 random interactions, after `warmup` untimed
+/// ones, on one thread or two ([`Agent::set_two_threads`]). Long warm-ups print their progress
+/// to stderr.
 pub fn time_update(
     method: Method,
     env: EnvKind,
+    preset: Preset,
+    config: AgentConfig,
     warmup: u64,
     iters: u64,
     two_threads: bool,
 ) -> anyhow::Result<UpdateReport> {
     let spec = env.build(EnvConfig::default()).spec().clone();
-    let mut agent = Agent::new(method, &spec, AgentConfig::new());
+    let differences = config.differences(&Preset::Paper.config());
+    let mut agent = Agent::new(method, &spec, config);
     agent.set_two_threads(two_threads);
     let mut rng = SeededRng::seed_from_u64(0);
     fill_memory(&mut agent, env, 300, &mut rng);
@@ -180,6 +207,8 @@ pub fn time_update(
         env: env.name().to_string(),
         iters,
         warmup,
+        preset: preset.name().to_string(),
+        config: differences,
         ms_per_update: at(0.5),
         p10_ms: at(0.1),
         p90_ms: at(0.9),

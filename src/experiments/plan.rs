@@ -264,16 +264,7 @@ fn ablations() -> Vec<(
 
 /// The `fast` preset as hyper-parameters over the paper's (the keys where they differ).
 pub fn fast_overrides() -> serde_json::Map<String, serde_json::Value> {
-    let paper = serde_json::to_value(Preset::Paper.config()).expect("configs serialise");
-    let fast = serde_json::to_value(Preset::Fast.config()).expect("configs serialise");
-    let (paper, fast) = (
-        paper.as_object().unwrap().clone(),
-        fast.as_object().unwrap(),
-    );
-    fast.iter()
-        .filter(|(k, v)| paper.get(*k) != Some(v))
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect()
+    Preset::Fast.config().differences(&Preset::Paper.config())
 }
 
 /// The keys of `config` that `method` reads: those of a partner model only for the methods

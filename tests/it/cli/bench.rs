@@ -12,11 +12,62 @@ fn bench_update_reports_its_timing_backend_and_threads() {
     }
 }
 
+#[test]
+fn bench_update_times_the_hyper_parameters_of_a_preset_and_an_agent_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("two.json");
+    std::fs::write(&file, r#"{"critic_updates": 2}"#).unwrap();
+    let path = file.to_str().unwrap();
+    let base = [
+        "bench",
+        "update",
+        "--iters",
+        "2",
+        "--warmup",
+        "0",
+        "--threads",
+        "1",
+    ];
+    // The preset's keys, the file's over the preset's, and both together.
+    for (extra, preset, config) in [
+        (
+            &["--method", "rili", "--preset", "fast"][..],
+            "fast",
+            serde_json::json!({"rep_reward_scale": 0.01}),
+        ),
+        (
+            &["--method", "sac", "--agent-config", path][..],
+            "paper",
+            serde_json::json!({"critic_updates": 2}),
+        ),
+        (
+            &[
+                "--method",
+                "lili",
+                "--preset",
+                "fast",
+                "--agent-config",
+                path,
+            ][..],
+            "fast",
+            serde_json::json!({"critic_updates": 2, "rep_reward_scale": 0.01}),
+        ),
+    ] {
+        let report = last_json(&rili_ok(&[&base[..], extra].concat()));
+        assert_eq!(report["preset"], preset, "{report}");
+        assert_eq!(report["config"], config, "{report}");
+        assert!(report["ms_per_update"].as_f64().unwrap() > 0.0, "{report}");
+    }
+}
+
 fn check_report(report: &serde_json::Value, threads: u64, warmup: u64) {
     assert_eq!(report["method"], "sac");
     assert_eq!(report["env"], "circle");
     assert_eq!(report["iters"], 3);
     assert_eq!(report["warmup"], warmup);
+    // The paper's settings unless told otherwise.
+    assert_eq!(report["preset"], "paper");
+    assert_eq!(report["config"], serde_json::json!({}));
     let (p10, p50, p90) = (
         report["p10_ms"].as_f64().expect("p10"),
         report["ms_per_update"].as_f64().expect("median"),
@@ -90,7 +141,7 @@ fn bench_serve_stores_every_interaction_and_times_the_state_only_with_reload() {
 
 #[test]
 fn bench_refuses_bad_sizes_and_names_the_flag() {
-    // No timed update, an unknown method, three threads, an unreadable warm-up, no bots, more bots than the bench allows, an unreadable thinking time.
+    // No timed update, an unknown method, three threads, an unreadable warm-up, no bots, more bots than the bench allows, an unreadable thinking time, an unknown preset, a missing hyper-parameter file.
     for (args, flag) in [
         (&["bench", "update", "--iters", "0"][..], "--iters"),
         (&["bench", "update", "--method", "dqn"][..], "--method"),
@@ -105,8 +156,36 @@ fn bench_refuses_bad_sizes_and_names_the_flag() {
             "--participants",
         ),
         (&["bench", "serve", "--think-ms", "slow"][..], "--think-ms"),
+        (&["bench", "update", "--preset", "slow"][..], "--preset"),
+        (
+            &[
+                "bench",
+                "update",
+                "--agent-config",
+                "/nonexistent/rili.json",
+            ][..],
+            "--agent-config",
+        ),
     ] {
         let err = rili_err(args);
         assert!(err.contains(flag), "rili {args:?}: {err}");
+    }
+}
+
+#[test]
+fn bench_update_refuses_an_agent_config_with_an_unknown_or_zero_key() {
+    let dir = tempfile::tempdir().unwrap();
+    for (text, named) in [
+        (r#"{"critic_update": 2}"#, "critic_update"),
+        (r#"{"n_step": 0}"#, "n_step must be at least 1"),
+    ] {
+        let file = dir.path().join("bad.json");
+        std::fs::write(&file, text).unwrap();
+        let args = ["bench", "update", "--agent-config", file.to_str().unwrap()];
+        let err = rili_err(&args);
+        assert!(
+            err.contains("--agent-config") && err.contains(named),
+            "{text}: {err}"
+        );
     }
 }
