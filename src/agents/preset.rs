@@ -244,6 +244,21 @@ mod tests {
     }
 
     #[test]
+    fn the_differences_from_a_base_are_the_overrides_that_make_it() {
+        let paper = Preset::Paper.config();
+        assert!(paper.differences(&paper).is_empty());
+        let fast = Preset::Fast.config().differences(&paper);
+        assert_eq!(
+            serde_json::Value::Object(fast),
+            serde_json::json!({"rep_reward_scale": 0.01})
+        );
+        let over = serde_json::json!({"critic_updates": 2, "time_input": true, "alpha": 0.05});
+        let c = paper.with_overrides(over.as_object().unwrap()).unwrap();
+        let back = c.differences(&paper);
+        assert_eq!(serde_json::Value::Object(back.clone()), over);
+        assert_eq!(paper.with_overrides(&back).unwrap(), c);
+    }
+    #[test]
     fn the_representations_inputs_scale_the_rewards_of_tau_only() {
         let i = Interaction {
             states: vec![1.0, 2.0, 3.0, 4.0],
