@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::rng::SeededRng;
-use anyhow::{Context, ensure};
+use anyhow::ensure;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
@@ -126,11 +126,7 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             preset,
             agent_config,
         } => {
-            let config = match &agent_config {
-                Some(path) => super::simulate::load_agent_config(path, &preset.config())
-                    .with_context(|| format!("--agent-config {}", path.display()))?,
-                None => preset.config(),
-            };
+            let config = super::simulate::agent_config(preset, agent_config.as_deref())?;
             let report = time_update(method, env, preset, config, warmup, iters, threads == 2)?;
             serde_json::to_string(&report)?
         }

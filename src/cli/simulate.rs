@@ -134,21 +134,26 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
         }
         agent
     } else {
-        let base = opts.preset.config();
-        let agent_config = match &opts.agent_config {
-            Some(path) => load_agent_config(path, &base)
-                .with_context(|| format!("--agent-config {}", path.display()))?,
-            None => base,
-        };
-        Agent::new(method, &spec, agent_config.with_seed(opts.seed))
+        let config = agent_config(opts.preset, opts.agent_config.as_deref())?;
+        Agent::new(method, &spec, config.with_seed(opts.seed))
     };
     agent.set_two_threads(opts.threads == 2);
     Ok(Simulation::with_agent(opts.env, config, agent, opts.seed))
 }
 
+/// The hyper-parameters of `--preset` with those of the `--agent-config` file over them, an
+/// error naming the flag and the file when the file cannot be used.
+pub fn agent_config(preset: Preset, file: Option<&Path>) -> anyhow::Result<AgentConfig> {
+    match file {
+        Some(path) => load_agent_config(path, &preset.config())
+            .with_context(|| format!("--agent-config {}", path.display())),
+        None => Ok(preset.config()),
+    }
+}
+
 /// Reads agent hyper-parameters from JSON: the keys given override those of `base`, and a key
 /// that `AgentConfig` does not have is an error rather than a silent typo.
-pub fn load_agent_config(path: &Path, base: &AgentConfig) -> anyhow::Result<AgentConfig> {
+fn load_agent_config(path: &Path, base: &AgentConfig) -> anyhow::Result<AgentConfig> {
     let text = fs::read_to_string(path).context("cannot read the file")?;
     let given: serde_json::Value = serde_json::from_str(&text).context("not valid JSON")?;
     let serde_json::Value::Object(given) = given else {
