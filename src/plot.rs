@@ -110,6 +110,16 @@ pub struct BarChart {
 /// Size of every figure in pixels (the SVG uses the same units).
 pub const SIZE: (u32, u32) = (960, 600);
 
+/// The caption's size: 24, or the largest below it at which `title` fits the figure's width
+/// inside the margins (down to 12).
+fn caption_size<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str) -> u32 {
+    let fits = |size: u32| {
+        root.estimate_text_size(title, &("sans-serif", size).into_text_style(root))
+            .is_ok_and(|(w, _)| w + 2 * 16 <= SIZE.0)
+    };
+    (12..=24).rev().find(|&size| fits(size)).unwrap_or(12)
+}
+
 /// Writes `stem.png` and `stem.svg`; returns both paths.
 fn both(
     stem: &Path,
@@ -204,7 +214,7 @@ where
     // Room above for the legend, which sits in the upper left.
     let (y0, y1) = padded(ys.chain(c.references.iter().map(|r| r.y)), 0.05, 0.35);
     let mut chart = ChartBuilder::on(&root)
-        .caption(&c.title, ("sans-serif", 24))
+        .caption(&c.title, ("sans-serif", caption_size(&root, &c.title)))
         .margin(16)
         .x_label_area_size(50)
         .y_label_area_size(80)
@@ -314,7 +324,7 @@ where
         (0.0, hi)
     };
     let mut chart = ChartBuilder::on(&root)
-        .caption(&c.title, ("sans-serif", 24))
+        .caption(&c.title, ("sans-serif", caption_size(&root, &c.title)))
         .margin(16)
         .x_label_area_size(50)
         .y_label_area_size(80)
@@ -432,6 +442,28 @@ mod tests {
         assert_eq!(&png[1..4], b"PNG");
         let svg = std::fs::read_to_string(&files[1]).unwrap();
         assert!(svg.contains("RILI") && svg.contains("reward per interaction"));
+    }
+
+    #[test]
+    fn a_caption_too_long_for_the_width_is_drawn_smaller_and_a_short_one_at_24() {
+        register_font();
+        let mut svg = String::new();
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        assert_eq!(caption_size(&root, "Circle"), 24);
+        let long = "Circle: final models frozen, 1000 interactions per dynamics \
+                    (mean of 1–2 seeds of 3, ± standard error from 2)";
+        let size = caption_size(&root, long);
+        assert!(size < 24, "{size}");
+        let at = |size: u32| {
+            root.estimate_text_size(long, &("sans-serif", size).into_text_style(&root))
+                .unwrap()
+                .0
+        };
+        assert!(at(size) + 32 <= SIZE.0, "{} wide at {size}", at(size));
+        assert!(
+            at(size + 1) + 32 > SIZE.0,
+            "{size} is not the largest that fits"
+        );
     }
 
     #[test]

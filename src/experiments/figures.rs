@@ -107,7 +107,9 @@ fn seeds_note(report: &Report) -> String {
 }
 
 /// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
-/// error (a figure without bands may mix variants with fewer seeds: "up to").
+/// error (a figure without bands may mix variants with fewer seeds: "up to"). Where groups have
+/// finished different numbers of seeds, a figure with bands gives the range and says that the
+/// bands need two.
 fn seeds_text(report: &Report, bands: bool) -> String {
     let finished: std::collections::BTreeSet<u64> = report.runs.iter().map(|r| r.seed).collect();
     let (seeds, planned) = (finished.len(), report.plan.sizes.seeds);
@@ -116,8 +118,12 @@ fn seeds_text(report: &Report, bands: bool) -> String {
     } else {
         String::new()
     };
+    let fewest = report.groups.iter().map(|g| g.seeds).min().unwrap_or(seeds);
     match (seeds, bands) {
         (1, _) => format!("1 seed{of}"),
+        (_, true) if fewest < seeds => {
+            format!("mean of {fewest}–{seeds} seeds{of}, ± standard error from 2")
+        }
         (_, true) => format!("mean of {seeds} seeds{of} ± standard error"),
         (_, false) => format!("mean of up to {seeds} seeds{of}"),
     }
@@ -463,4 +469,66 @@ fn bound(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Option<Strin
     let name = "bound".to_string();
     plot::line_chart(&dir.join(&name), &chart)?;
     Ok(Some(name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiments::plan::{Plan, Sizes};
+    use crate::experiments::report::Group;
+
+    /// A report of `seeds` finished runs in groups of the given sizes.
+    fn report(seeds: &[u64], groups: &[usize]) -> Report {
+        let run = |seed: u64| RunRow {
+            id: format!("circle-sac-s{seed}"),
+            experiment: "coordinate".into(),
+            env: "circle".into(),
+            method: "sac".into(),
+            variant: None,
+            preset: "paper".into(),
+            seed,
+            p_switch: 0.01,
+            interactions: 10,
+            mean_reward: -1000.0,
+            mean_reward_last_1000: -1000.0,
+            elapsed_s: 1.0,
+            segments: BTreeMap::new(),
+            extra: BTreeMap::new(),
+        };
+        let group = |seeds: usize| Group {
+            env: "circle".into(),
+            method: "sac".into(),
+            variant: None,
+            seeds,
+            mean_reward: (-1000.0, 0.0),
+            mean_reward_last_1000: (-1000.0, 0.0),
+            segments: BTreeMap::new(),
+            extra: BTreeMap::new(),
+        };
+        Report {
+            plan: Plan::new(Experiment::Coordinate, Sizes::paper()),
+            runs: seeds.iter().map(|&s| run(s)).collect(),
+            windows: Vec::new(),
+            missing: Vec::new(),
+            groups: groups.iter().map(|&k| group(k)).collect(),
+            figures: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_seeds_note_gives_the_range_when_groups_have_finished_different_numbers() {
+        assert_eq!(seeds_note(&report(&[1], &[1, 1])), "1 seed of 3");
+        assert_eq!(
+            seeds_note(&report(&[1, 2], &[2, 2])),
+            "mean of 2 seeds of 3 ± standard error"
+        );
+        assert_eq!(
+            seeds_note(&report(&[1, 2], &[1, 2])),
+            "mean of 1–2 seeds of 3, ± standard error from 2"
+        );
+        assert_eq!(
+            seeds_text(&report(&[1, 2, 3], &[1, 3]), false),
+            "mean of up to 3 seeds"
+        );
+    }
 }
