@@ -103,26 +103,19 @@ pub(super) fn of(plan: &Plan, runs: &[RunRow]) -> Vec<Group> {
             let of = |f: &dyn Fn(&RunRow) -> Option<f64>| {
                 mean_se(&members.iter().filter_map(|r| f(r)).collect::<Vec<_>>())
             };
-            let names = |f: &dyn Fn(&RunRow) -> Vec<String>| {
-                let mut all: Vec<String> = members.iter().flat_map(|r| f(r)).collect();
-                all.sort();
-                all.dedup();
-                all
+            // Mean and standard error of each named number (a phase's mean, the bound's terms)
+            // over the members that have it.
+            let per_name = |map: &dyn Fn(&RunRow) -> &BTreeMap<String, f64>| {
+                let mut names: Vec<&String> = members.iter().flat_map(|r| map(r).keys()).collect();
+                names.sort();
+                names.dedup();
+                names
+                    .into_iter()
+                    .map(|s| (s.clone(), of(&|r| map(r).get(s).copied())))
+                    .collect::<BTreeMap<_, _>>()
             };
-            let segments = names(&|r| r.segments.keys().cloned().collect())
-                .into_iter()
-                .map(|s| {
-                    let v = of(&|r| r.segments.get(&s).copied());
-                    (s, v)
-                })
-                .collect();
-            let extra = names(&|r| r.extra.keys().cloned().collect())
-                .into_iter()
-                .map(|s| {
-                    let v = of(&|r| r.extra.get(&s).copied());
-                    (s, v)
-                })
-                .collect();
+            let segments = per_name(&|r| &r.segments);
+            let extra = per_name(&|r| &r.extra);
             Some(Group {
                 env: key.0,
                 method: key.1,
