@@ -110,12 +110,15 @@ pub struct BarChart {
 /// Size of every figure in pixels (the SVG uses the same units).
 pub const SIZE: (u32, u32) = (960, 600);
 
+/// Pixels between a figure's edge and its chart, on every side.
+const MARGIN: u32 = 16;
+
 /// The caption's size: 24, or the largest below it at which `title` fits the figure's width
 /// inside the margins (down to 12).
 fn caption_size<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str) -> u32 {
     let fits = |size: u32| {
         root.estimate_text_size(title, &("sans-serif", size).into_text_style(root))
-            .is_ok_and(|(w, _)| w + 2 * 16 <= SIZE.0)
+            .is_ok_and(|(w, _)| w + 2 * MARGIN <= SIZE.0)
     };
     (12..=24).rev().find(|&size| fits(size)).unwrap_or(12)
 }
@@ -215,7 +218,7 @@ where
     let (y0, y1) = padded(ys.chain(c.references.iter().map(|r| r.y)), 0.05, 0.35);
     let mut chart = ChartBuilder::on(&root)
         .caption(&c.title, ("sans-serif", caption_size(&root, &c.title)))
-        .margin(16)
+        .margin(MARGIN)
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(x0.max(0.0)..x1, y0..y1)
@@ -325,7 +328,7 @@ where
     };
     let mut chart = ChartBuilder::on(&root)
         .caption(&c.title, ("sans-serif", caption_size(&root, &c.title)))
-        .margin(16)
+        .margin(MARGIN)
         .x_label_area_size(50)
         .y_label_area_size(80)
         .build_cartesian_2d(-0.5..n as f64 - 0.5, y0..y1)
@@ -459,7 +462,11 @@ mod tests {
                 .unwrap()
                 .0
         };
-        assert!(at(size) + 32 <= SIZE.0, "{} wide at {size}", at(size));
+        assert!(
+            at(size) + 2 * MARGIN <= SIZE.0,
+            "{} wide at {size}",
+            at(size)
+        );
         assert!(
             at(size + 1) + 32 > SIZE.0,
             "{size} is not the largest that fits"
