@@ -4,10 +4,13 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::agents::AgentConfig;
 pub use crate::agents::Preset;
 use crate::envs::EnvKind;
 use crate::sim::Player;
+
+mod variants;
+
+pub use variants::{fast_overrides, used_config};
 
 /// The experiments of the paper's section "Simulations" and its Appendix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
@@ -120,45 +123,6 @@ impl Experiment {
         }
     }
 
-    /// The learning runs' variants: (name, switch probability, partner pool size).
-    fn variants(self) -> Vec<Variant> {
-        let plain = Variant {
-            name: None,
-            p_switch: crate::envs::DEFAULT_P_SWITCH,
-            pool: None,
-            methods: None,
-            config: None,
-        };
-        match self {
-            Self::Coordinate | Self::Remember | Self::Ood | Self::Subtasks => vec![plain],
-            Self::Rapid => [0.01, 0.05, 0.10, 0.20]
-                .into_iter()
-                .map(|p: f64| Variant {
-                    name: Some(format!("p{:02}", (p * 100.0).round() as u32)),
-                    p_switch: p,
-                    ..plain.clone()
-                })
-                .collect(),
-            Self::Bound => [10, 20, 30, 40]
-                .into_iter()
-                .map(|n| Variant {
-                    name: Some(format!("n{n}")),
-                    pool: Some(n),
-                    ..plain.clone()
-                })
-                .collect(),
-            Self::Fast => ablations()
-                .into_iter()
-                .map(|(name, every_method, config)| Variant {
-                    name: Some(name.to_string()),
-                    methods: (!every_method).then(|| vec![Player::Rili]),
-                    config: Some(config),
-                    ..plain.clone()
-                })
-                .collect(),
-        }
-    }
-
     /// The phases after learning of a run in `env`.
     fn segments(self, env: EnvKind, pool: Option<usize>, eval: u64) -> Vec<Segment> {
         match (self, env) {
@@ -215,71 +179,6 @@ impl fmt::Display for Experiment {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
-}
-
-#[derive(Clone, Debug)]
-struct Variant {
-    name: Option<String>,
-    p_switch: f64,
-    pool: Option<usize>,
-    /// The methods of this variant when not all of the experiment's.
-    methods: Option<Vec<Player>>,
-    /// Hyper-parameters over the plan's preset.
-    config: Option<serde_json::Map<String, serde_json::Value>>,
-}
-
-/// The fast experiment's variants: (name, run with every method, hyper-parameters over the
-/// paper's). Each change alone for RILI, then all of them, then the `fast` preset for every
-/// method beside the paper's settings.
-fn ablations() -> Vec<(
-    &'static str,
-    bool,
-    serde_json::Map<String, serde_json::Value>,
-)> {
-    let json = |v: serde_json::Value| match v {
-        serde_json::Value::Object(m) => m,
-        _ => unreachable!("the variants are objects"),
-    };
-    let alone = [
-        ("rep-scale", serde_json::json!({"rep_reward_scale": 0.01})),
-        ("sac-scale", serde_json::json!({"sac_reward_scale": 0.01})),
-        ("layer-norm", serde_json::json!({"critic_layer_norm": true})),
-        ("auto-alpha", serde_json::json!({"auto_alpha": true})),
-        ("critics-2", serde_json::json!({"critic_updates": 2})),
-        (
-            "explore-100",
-            serde_json::json!({"random_interactions": 100}),
-        ),
-    ];
-    let mut all = serde_json::Map::new();
-    for (_, v) in &alone {
-        all.extend(json(v.clone()));
-    }
-    let mut out = vec![("paper", true, serde_json::Map::new())];
-    out.extend(alone.into_iter().map(|(n, v)| (n, false, json(v))));
-    out.push(("all", false, all));
-    out.push(("fast", true, fast_overrides()));
-    out
-}
-
-/// The `fast` preset as hyper-parameters over the paper's (the keys where they differ).
-pub fn fast_overrides() -> serde_json::Map<String, serde_json::Value> {
-    Preset::Fast.config().differences(&Preset::Paper.config())
-}
-
-/// The keys of `config` that `method` reads: those of a partner model only for the methods
-/// that learn one.
-pub fn used_config(
-    method: Player,
-    config: Option<&serde_json::Map<String, serde_json::Value>>,
-) -> serde_json::Map<String, serde_json::Value> {
-    let modelled = method.learner().is_some_and(|m| m.has_representation());
-    config
-        .into_iter()
-        .flatten()
-        .filter(|(k, _)| modelled || !AgentConfig::REPRESENTATION_KEYS.contains(&k.as_str()))
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect()
 }
 
 /// The sizes a plan is made with; a plan's directory holds one set of sizes.

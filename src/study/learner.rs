@@ -17,11 +17,16 @@ use anyhow::Context;
 use rand::SeedableRng;
 use serde::Serialize;
 
-use crate::agents::checkpoint::{load_memory, save_memory};
+use crate::agents::checkpoint::load_memory;
 use crate::agents::{Agent, AgentConfig, Interaction, Losses, Method, Planner};
 use crate::envs::{EnvConfig, HORIZON};
-use crate::sim::Simulation;
 use crate::study::Game;
+
+mod pretrain;
+mod priority;
+
+use pretrain::pretrain;
+use priority::{lift_priority, yield_to_requests};
 
 /// How a learner starts.
 #[derive(Clone, Debug)]
@@ -396,84 +401,5 @@ fn behind_of(agent: &Agent) -> u64 {
         target(agent).saturating_sub(agent.updates())
     } else {
         0
-    }
-}
-
-/// Pretrains on the study's simulated partners with the simulation's schedule; `None` when a
-/// shutdown arrived first (it is acknowledged at once).
-fn pretrain(
-    agent: Agent,
-    opts: &LearnerOptions,
-    rx: &Receiver<Msg>,
-    shared: &Shared,
-    rng: &mut SeededRng,
-) -> anyhow::Result<Option<Agent>> {
-    let n = opts.pretrain_interactions;
-    tracing::info!(
-        "pretraining {} for {} on {n} interactions",
-        opts.method,
-        opts.game
-    );
-    shared.status.lock().expect("status lock").pretraining = Some((0, n));
-    let mut sim = Simulation::with_agent(opts.game.env(), EnvConfig::default(), agent, opts.seed);
-    let mut stopped = None;
-    let run = sim.run(n, rng, |row| {
-        if row.interaction % 10 == 0 || row.interaction == n {
-            shared.status.lock().expect("status lock").pretraining = Some((row.interaction, n));
-        }
-        // Nobody can play before pretraining ends, so the only message is a shutdown.
-        if let Ok(Msg::Shutdown(ack)) = rx.try_recv() {
-            stopped = Some(ack);
-            anyhow::bail!("stopped");
-        }
-        Ok(())
-    });
-    if let Some(ack) = stopped {
-        tracing::info!(
-            "pretraining of {} stopped after a shutdown request",
-            opts.method
-        );
-        let _ = ack.send(Ok(()));
-        return Ok(None);
-    }
-    run?;
-    let agent = sim
-        .into_agent()
-        .expect("a learning simulation has an agent");
-    save_memory(agent.memory(), &opts.pretraining_memory)
-        .context("saving the pretraining memory")?;
-    Ok(Some(agent))
-}
-
-/// Puts the thread `tid` back on the normal scheduling policy (see [`yield_to_requests`]);
-/// nothing when it is unknown, on other systems, or without the privilege.
-fn lift_priority(tid: i64) {
-    #[cfg(target_os = "linux")]
-    if tid > 0 {
-        let param = libc::sched_param { sched_priority: 0 };
-        // SAFETY: changes only the scheduling policy of one of this process's threads.
-        unsafe {
-            libc::sched_setscheduler(tid as libc::pid_t, libc::SCHED_OTHER, &param);
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = tid;
-}
-
-/// Lowers the calling thread's scheduling priority so that participants' requests, which wait
-/// on the CPU the learners would otherwise hold whenever they are behind, go first: learning
-/// takes what the requests leave. Linux's `SCHED_IDLE` (runs only when nothing else wants the
-/// core), or nice 19 where that is refused; elsewhere a no-op.
-fn yield_to_requests() {
-    #[cfg(target_os = "linux")]
-    // SAFETY: both calls change only the calling thread's own scheduling.
-    unsafe {
-        let tid = libc::gettid();
-        let param = libc::sched_param { sched_priority: 0 };
-        if libc::sched_setscheduler(tid, libc::SCHED_IDLE, &param) != 0
-            && libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19) != 0
-        {
-            tracing::warn!("could not lower the learner thread's priority");
-        }
     }
 }

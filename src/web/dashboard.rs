@@ -11,176 +11,20 @@ use serde::Deserialize;
 
 use super::AppState;
 use super::error::ApiError;
-use crate::db::tally::{self, Count, Curve, Picker};
+use crate::db::tally;
 use crate::db::{participant, study};
 use crate::participation::secret::token_matches;
-use crate::plot;
 use crate::study::learner::LearnerStatus;
 use crate::study::{Arm, Game, Phase, ROBOTS};
 
+mod analysis;
+mod figures;
+
+pub use analysis::{AnalysisPage, AnalysisRow, TestCells, show_analysis};
+pub use figures::Figure;
+use figures::figures;
+
 const COOKIE: &str = "rili_admin";
-
-/// The analysis of one study as a page.
-#[derive(Template)]
-#[template(path = "admin_analysis.html")]
-pub struct AnalysisPage {
-    /// The study.
-    pub slug: String,
-    /// What was analysed: the game, the sizes, whether bots count.
-    pub summary: String,
-    /// Why there is nothing to test, when there is not.
-    pub note: Option<String>,
-    /// Tag: the interactions the Upper-half share is taken over.
-    pub upper_half_window: Option<String>,
-    /// A row per measure and pairing.
-    pub rows: Vec<AnalysisRow>,
-    /// Blocks: the picks of each block (robot, whose picks, counts of blocks 1–5).
-    pub block_frequency: Vec<(&'static str, &'static str, Vec<u64>)>,
-    /// What the descriptives are.
-    pub descriptives: &'static str,
-    /// The Wilcoxon convention.
-    pub convention: &'static str,
-    /// The figures of the analysed data.
-    pub figures: Vec<Figure>,
-}
-
-/// One measure tested one way, as the analysis table shows it.
-pub struct AnalysisRow {
-    /// The paper's name of the measure.
-    pub measure: &'static str,
-    /// Paired per participant or per interaction, and what one value is.
-    pub pairing: String,
-    /// Pairs, before zero differences are dropped.
-    pub pairs: usize,
-    /// The test's numbers as shown, or `None` with the reason in `note`.
-    pub test: Option<TestCells>,
-    /// Why there is no test.
-    pub note: String,
-    /// Mean ± sd under RILI and LILI.
-    pub rili: String,
-    /// Mean ± sd under LILI.
-    pub lili: String,
-}
-
-/// The Wilcoxon test's cells of an analysis row.
-pub struct TestCells {
-    /// Non-zero differences ranked.
-    pub n: usize,
-    /// Rank sums of positive and negative differences.
-    pub w_plus: String,
-    /// The negative differences' rank sum.
-    pub w_minus: String,
-    /// The normal approximation's Z.
-    pub z: String,
-    /// The p value, exact when it could be computed.
-    pub p: String,
-    /// The effect size r = Z / √n.
-    pub r: String,
-}
-
-impl AnalysisPage {
-    fn of(slug: String, a: &crate::stats::summary::Analysis, figures: Vec<Figure>) -> AnalysisPage {
-        use crate::stats::summary::Descriptive;
-        use crate::stats::wilcoxon::format_p;
-        let descriptive = |d: &Descriptive| match (d.mean, d.sd) {
-            (Some(m), Some(sd)) => format!("{m:.3} ± {sd:.3}"),
-            (Some(m), None) => format!("{m:.3}"),
-            _ => "n/a".into(),
-        };
-        let rows = a
-            .measures
-            .iter()
-            .flat_map(|m| {
-                [
-                    ("per participant", &m.per_participant),
-                    ("per interaction", &m.per_interaction),
-                ]
-                .map(|(how, c)| AnalysisRow {
-                    measure: m.name,
-                    pairing: format!("{how} ({})", c.value),
-                    pairs: c.pairs,
-                    test: c.wilcoxon.as_ref().map(|w| TestCells {
-                        n: w.n,
-                        w_plus: format!("{}", w.w_plus),
-                        w_minus: format!("{}", w.w_minus),
-                        z: format!("{:.3}", w.z),
-                        p: match w.p_exact {
-                            Some(p) => format!("{} (exact)", format_p(p)),
-                            None => format_p(w.p_approx),
-                        },
-                        r: format!("{:.3}", w.effect_size_r),
-                    }),
-                    note: c.note.clone().unwrap_or_default(),
-                    rili: descriptive(&c.rili),
-                    lili: descriptive(&c.lili),
-                })
-            })
-            .collect();
-        let block_frequency = a
-            .block_frequency
-            .iter()
-            .flat_map(|f| {
-                [("RILI", &f.rili), ("LILI", &f.lili)]
-                    .into_iter()
-                    .flat_map(|(robot, c)| {
-                        [
-                            (robot, "participants", c.participant.to_vec()),
-                            (robot, "robot", c.robot.to_vec()),
-                        ]
-                    })
-            })
-            .collect();
-        AnalysisPage {
-            slug,
-            summary: format!(
-                "{}, {} interactions per robot, bots {}: {} participants completed both robots.",
-                a.game.name(),
-                a.interactions_per_method,
-                if a.include_bots {
-                    "included"
-                } else {
-                    "left out"
-                },
-                a.completed_pairs
-            ),
-            note: a.note.clone(),
-            upper_half_window: a.upper_half_window.clone(),
-            rows,
-            block_frequency,
-            descriptives: a.descriptives,
-            convention: a.convention,
-            figures,
-        }
-    }
-}
-
-/// `GET /admin/analysis/{study}`: the Wilcoxon analysis of a study (bots included when
-/// `?include_bots=true`).
-pub async fn show_analysis(
-    State(state): State<AppState>,
-    axum::extract::Path(slug): axum::extract::Path<String>,
-    axum::extract::Query(q): axum::extract::Query<super::admin::ExportQuery>,
-    headers: HeaderMap,
-) -> Result<Response, ApiError> {
-    if !logged_in(&state, &headers) {
-        return Ok(Redirect::to("/admin").into_response());
-    }
-    let s = study::by_slug(&state.flow.pool, &slug)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("no study named {slug:?}")))?;
-    let mut tx = state.flow.pool.begin().await?;
-    let data = crate::db::export::analysis_data(&mut tx, &s, q.include_bots).await?;
-    tx.rollback().await?;
-    let analysis = crate::stats::summary::analyze(&data);
-    let figures = crate::stats::summary::figures::of(&data)
-        .iter()
-        .map(|f| Figure::new(f.chart.title(), f.chart.svg()))
-        .collect::<Result<_, _>>()?;
-    Ok(render(
-        &AnalysisPage::of(slug, &analysis, figures),
-        StatusCode::OK,
-    ))
-}
 
 /// The login form.
 #[derive(Template)]
@@ -212,28 +56,6 @@ pub struct RobotRow {
     pub method: &'static str,
     /// The learner's status.
     pub status: LearnerStatus,
-}
-
-/// A figure of the dashboard, drawn by plotters.
-pub struct Figure {
-    /// Its title.
-    pub title: String,
-    /// The SVG as a `data:` URI, for an `<img>`.
-    pub src: String,
-}
-
-impl Figure {
-    fn new(title: &str, svg: anyhow::Result<String>) -> Result<Figure, ApiError> {
-        use base64::Engine;
-        let svg = svg.map_err(ApiError::Internal)?;
-        Ok(Figure {
-            title: title.to_string(),
-            src: format!(
-                "data:image/svg+xml;base64,{}",
-                base64::engine::general_purpose::STANDARD.encode(svg)
-            ),
-        })
-    }
 }
 
 /// One study on the dashboard.
@@ -281,7 +103,7 @@ pub fn logged_in(state: &AppState, headers: &HeaderMap) -> bool {
         .any(|t| token_matches(t, &state.admin_token_hash))
 }
 
-fn render(t: &impl Template, status: StatusCode) -> Response {
+pub(super) fn render(t: &impl Template, status: StatusCode) -> Response {
     match t.render() {
         Ok(html) => (status, Html(html)).into_response(),
         Err(e) => ApiError::Internal(e.into()).into_response(),
@@ -374,114 +196,4 @@ pub async fn log_in(State(state): State<AppState>, Form(form): Form<Login>) -> R
         res.headers_mut().insert(header::SET_COOKIE, v);
     }
     res
-}
-
-/// A curve per robot over the interactions of a block.
-fn curve(rows: &[(String, i64, f64)], y_label: &str) -> plot::LineChart {
-    let series = ROBOTS
-        .map(|m| plot::Series {
-            label: plot::method_label(m.name()),
-            color: plot::method_color(m.name()),
-            points: rows
-                .iter()
-                .filter(|r| r.0 == m.name())
-                .map(|r| (r.1 as f64, r.2))
-                .collect(),
-            err: None,
-            dashed: false,
-        })
-        .to_vec();
-    plot::LineChart {
-        x_label: "interaction in the block".to_string(),
-        y_label: y_label.to_string(),
-        series,
-        ..Default::default()
-    }
-}
-
-/// A bar per label and robot, labels in the order of the rows.
-fn bars(rows: &tally::Bars, y_label: &str) -> plot::BarChart {
-    let mut categories: Vec<String> = Vec::new();
-    for r in rows {
-        if !categories.contains(&r.0) {
-            categories.push(r.0.clone());
-        }
-    }
-    let groups = ROBOTS
-        .iter()
-        .map(|m| {
-            let values: Vec<f64> = categories
-                .iter()
-                .map(|c| {
-                    rows.iter()
-                        .find(|r| &r.0 == c && r.1 == m.name())
-                        .map_or(f64::NAN, |r| r.2)
-                })
-                .collect();
-            let errs = vec![0.0; values.len()];
-            (
-                plot::method_label(m.name()),
-                plot::method_color(m.name()),
-                values,
-                errs,
-            )
-        })
-        .collect();
-    plot::BarChart {
-        y_label: y_label.to_string(),
-        categories,
-        groups,
-        ..Default::default()
-    }
-}
-
-/// The figures of the spec: the per-interaction curve, Times Caught per participant and the
-/// Upper-half share (tag); the curve, Matching Blocks per participant and Block Frequency
-/// (blocks).
-async fn figures(state: &AppState, s: &study::StudyRow) -> Result<Vec<Figure>, ApiError> {
-    let pool = &state.flow.pool;
-    let line =
-        |title: &str, rows, y: &str| Figure::new(title, plot::line_chart_svg(&curve(rows, y)));
-    let bar = |title: &str, rows, y: &str| Figure::new(title, plot::bar_chart_svg(&bars(rows, y)));
-    Ok(match s.game {
-        Game::Tag => vec![
-            line(
-                "Distance (mean over participants) by interaction",
-                &tally::by_interaction(pool, s.id, Curve::Distance).await?,
-                "final distance (circle radius 1)",
-            )?,
-            bar(
-                "Times Caught per participant",
-                &tally::per_participant(pool, s.id, Count::Caught).await?,
-                "times caught",
-            )?,
-            bar(
-                "Upper-half share over the last half of each block",
-                &tally::upper_half_after(pool, s.id, s.interactions_per_method / 2).await?,
-                "share of hiding places on the upper half",
-            )?,
-        ],
-        Game::Blocks => vec![
-            line(
-                "Matching Blocks share by interaction",
-                &tally::by_interaction(pool, s.id, Curve::Matched).await?,
-                "share of participants matched",
-            )?,
-            bar(
-                "Matching Blocks per participant",
-                &tally::per_participant(pool, s.id, Count::Matched).await?,
-                "blocks matched",
-            )?,
-            bar(
-                "Block Frequency: the participants' picks",
-                &tally::block_frequency(pool, s.id, Picker::People).await?,
-                "picks",
-            )?,
-            bar(
-                "Block Frequency: the robots' picks",
-                &tally::block_frequency(pool, s.id, Picker::Robots).await?,
-                "picks",
-            )?,
-        ],
-    })
 }

@@ -150,7 +150,8 @@ impl TestApp {
 
     /// Polls the state until the robots can plan (pretraining of the blocks agents).
     pub async fn wait_until_ready(&self, p: &Person) -> Value {
-        for _ in 0..600 {
+        // Up to five minutes: pretraining shares the cores with whatever else runs.
+        for _ in 0..3000 {
             let v = self.state(p).await;
             if v["waiting"].is_null() {
                 return v;

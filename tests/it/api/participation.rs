@@ -31,7 +31,8 @@ async fn fresh() -> (Participation, tempfile::TempDir) {
 
 /// The state, once the robot of the current block can plan.
 async fn ready(f: &Participation, p: &ParticipantRow) -> StateView {
-    for _ in 0..500 {
+    // Up to five minutes: pretraining shares the cores with whatever else runs.
+    for _ in 0..15_000 {
         let v = flow::view(f, p).await.unwrap();
         if v.waiting.is_none() {
             return v;

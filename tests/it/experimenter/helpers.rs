@@ -87,7 +87,8 @@ impl TestApp {
         } else {
             self.call(p, "practice/skip", json!({})).await;
         }
-        for _ in 0..600 {
+        // Up to five minutes: pretraining shares the cores with whatever else runs.
+        for _ in 0..3000 {
             let v = self.state(p).await;
             if v["waiting"].is_null() {
                 return v;
