@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, bail};
 
-use crate::agents::checkpoint::write_atomic;
+use crate::agents::checkpoint::write_temporary;
 use crate::envs::EnvKind;
 use crate::sim::Player;
 use plan::{Plan, RunSpec};
@@ -47,44 +47,56 @@ pub fn load_plan(dir: &Path) -> anyhow::Result<Plan> {
 /// that holds another experiment or other sizes (changing nothing in it).
 pub fn prepare(dir: &Path, plan: &Plan) -> anyhow::Result<()> {
     if dir.join(PLAN_FILE).exists() {
-        let stored = load_plan(dir)?;
-        if stored.experiment != plan.experiment {
-            bail!(
-                "{} holds the plan of the experiment {}, not {}: choose another --out",
-                dir.display(),
-                stored.experiment,
-                plan.experiment
-            );
-        }
-        if stored.sizes != plan.sizes {
-            bail!(
-                "{} holds {} at other sizes ({}): choose another --out, or give the same sizes",
-                dir.display(),
-                stored.experiment,
-                describe_sizes_difference(&stored, plan)
-            );
-        }
-        if stored != *plan {
-            bail!(
-                "{} holds a plan of {} with other runs (made by another version of rili): choose another --out; `rili experiment report {}`, then the new directory's report `--with {}`, keeps the runs planned alike",
-                dir.display(),
-                stored.experiment,
-                dir.display(),
-                dir.join("summary.json").display()
-            );
-        }
-        return Ok(());
+        return check_stored(dir, plan);
     }
     fs::create_dir_all(dir)
         .with_context(|| format!("--out {}: cannot create it", dir.display()))?;
-    // Concurrent tasks of one job array may race here: each writes its own temporary file and
-    // renames it, so the file is always whole, and all of them write the same plan.
-    let tmp = dir.join(format!("{PLAN_FILE}.{}", std::process::id()));
-    write_atomic(&tmp, |w| {
+    // Tasks started together may race here: each writes a whole file of its own and links it
+    // in only where there is no plan yet, so the first one's plan stands and every other task
+    // is checked against it as if it had come later.
+    let path = dir.join(PLAN_FILE);
+    let tmp = write_temporary(&path, |w| {
         serde_json::to_writer_pretty(&mut *w, plan)?;
         Ok(())
     })?;
-    fs::rename(&tmp, dir.join(PLAN_FILE))?;
+    let result = match fs::hard_link(&tmp, &path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => check_stored(dir, plan),
+        // A filesystem without hard links: the rename still leaves the file whole.
+        Err(_) => fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display())),
+    };
+    let _ = fs::remove_file(&tmp);
+    result
+}
+
+/// Refuses `dir`'s stored plan unless it is `plan`, naming the difference.
+fn check_stored(dir: &Path, plan: &Plan) -> anyhow::Result<()> {
+    let stored = load_plan(dir)?;
+    if stored.experiment != plan.experiment {
+        bail!(
+            "{} holds the plan of the experiment {}, not {}: choose another --out",
+            dir.display(),
+            stored.experiment,
+            plan.experiment
+        );
+    }
+    if stored.sizes != plan.sizes {
+        bail!(
+            "{} holds {} at other sizes ({}): choose another --out, or give the same sizes",
+            dir.display(),
+            stored.experiment,
+            describe_sizes_difference(&stored, plan)
+        );
+    }
+    if stored != *plan {
+        bail!(
+            "{} holds a plan of {} with other runs (made by another version of rili): choose another --out; `rili experiment report {}`, then the new directory's report `--with {}`, keeps the runs planned alike",
+            dir.display(),
+            stored.experiment,
+            dir.display(),
+            dir.join("summary.json").display()
+        );
+    }
     Ok(())
 }
 

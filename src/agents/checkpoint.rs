@@ -8,7 +8,8 @@
 
 use std::fs::{self, File};
 use std::io::{BufReader, BufWriter, Read, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, bail, ensure};
 use burn::module::Module;
@@ -82,20 +83,53 @@ fn load_module<M: Module>(m: M, bytes: Vec<u8>) -> anyhow::Result<M> {
         .map_err(|e| anyhow::anyhow!("the checkpoint does not fit this network: {e:?}"))
 }
 
-/// Writes `bytes` to `path` atomically: a sibling temporary file, flushed, then renamed.
+/// Writes `bytes` to `path` atomically: a sibling temporary file of this writer's own, flushed,
+/// then renamed, so that writers racing for one path (tasks of a job array writing their plan)
+/// each leave it whole.
 pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<File>) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let mut w = BufWriter::new(file);
-    write(&mut w)?;
-    let file = w.into_inner().map_err(|e| e.into_error())?;
-    file.sync_all()?;
-    fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
+    let tmp = write_temporary(path, write)?;
+    let renamed = fs::rename(&tmp, path);
+    if renamed.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    renamed.with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// Writes a whole, flushed sibling of `path` under a name no other writer uses
+/// (`<name>.<pid>.<n>.tmp`) and returns it; on an error nothing is left behind.
+pub fn write_temporary(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> anyhow::Result<()>,
+) -> anyhow::Result<PathBuf> {
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let mut name = path
+        .file_name()
+        .with_context(|| format!("{} names no file", path.display()))?
+        .to_os_string();
+    name.push(format!(
+        ".{}.{}.tmp",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    ));
+    let tmp = path.with_file_name(name);
+    let written = (|| {
+        let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut w = BufWriter::new(file);
+        write(&mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        anyhow::Ok(())
+    })();
+    match written {
+        Ok(()) => Ok(tmp),
+        Err(e) => {
+            let _ = fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
 }
 
 /// Writes one frame: its length as a little-endian `u64`, then the bytes.

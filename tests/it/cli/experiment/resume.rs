@@ -169,3 +169,58 @@ fn task_runs_only_its_run_and_a_task_beyond_the_plan_changes_nothing() {
     ]);
     assert!(err.contains("holds no plan"), "{err}");
 }
+
+/// Tasks started at the same moment on a fresh directory (by hand, or by a scheduler without
+/// `experiment slurm` before them): the first plan written stands, every task with that plan
+/// goes on, every task with other sizes is refused by name, and no temporary file stays.
+#[test]
+fn tasks_that_start_together_agree_on_one_plan() {
+    use rili::experiments::plan::{Experiment, Plan, Sizes};
+    use rili::experiments::{load_plan, prepare};
+    use std::sync::Barrier;
+
+    let short = Sizes {
+        interactions: 60,
+        ..Sizes::paper()
+    };
+    let plans = [
+        Plan::new(Experiment::Rapid, Sizes::paper()),
+        Plan::new(Experiment::Rapid, short),
+    ];
+    const TASKS: usize = 8;
+    for _ in 0..20 {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("sweep");
+        let barrier = Barrier::new(TASKS);
+        let outcomes: Vec<(usize, anyhow::Result<()>)> = std::thread::scope(|s| {
+            let tasks: Vec<_> = (0..TASKS)
+                .map(|i| {
+                    let (plans, barrier, dir) = (&plans, &barrier, &dir);
+                    s.spawn(move || {
+                        barrier.wait();
+                        (i % 2, prepare(dir, &plans[i % 2]))
+                    })
+                })
+                .collect();
+            tasks.into_iter().map(|t| t.join().unwrap()).collect()
+        });
+        let stored = load_plan(&dir).unwrap();
+        let first = plans
+            .iter()
+            .position(|p| *p == stored)
+            .expect("the stored plan is one of the tasks' plans");
+        for (k, outcome) in outcomes {
+            if k == first {
+                outcome.unwrap();
+            } else {
+                let err = format!("{:#}", outcome.unwrap_err());
+                assert!(err.contains("at other sizes"), "{err}");
+            }
+        }
+        let files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        assert_eq!(files, ["plan.json"]);
+    }
+}
