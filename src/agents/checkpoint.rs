@@ -83,9 +83,8 @@ fn load_module<M: Module>(m: M, bytes: Vec<u8>) -> anyhow::Result<M> {
         .map_err(|e| anyhow::anyhow!("the checkpoint does not fit this network: {e:?}"))
 }
 
-/// Writes `bytes` to `path` atomically: a sibling temporary file of this writer's own, flushed,
-/// then renamed, so that writers racing for one path (tasks of a job array writing their plan)
-/// each leave it whole.
+/// Writes to `path` atomically: a sibling temporary file of this writer's own
+/// ([`write_temporary`]), then renamed, so that writers racing for one path leave it whole.
 pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<File>) -> anyhow::Result<()>,
