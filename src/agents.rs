@@ -152,6 +152,11 @@ pub struct AgentConfig {
     /// the interaction's end, and bootstraps with `γ^k` from where they stop (n-step returns).
     #[config(default = 1)]
     pub n_step: usize,
+    /// RILI: the policy and critics read the means of ẑ and p where the paper gives them
+    /// samples (`[μ_ẑ, σ of ẑ, μ_p]`), so the latent of a history is one vector rather than a
+    /// draw; the representation still trains on samples.
+    #[config(default = false)]
+    pub latent_means: bool,
     /// Seed of the initial weights.
     #[config(default = 0)]
     pub seed: u64,

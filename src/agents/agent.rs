@@ -238,6 +238,7 @@ impl Agent {
             rep,
             rep_reward_scale: self.config.rep_reward_scale as f32,
             time_input: self.config.time_input,
+            latent_means: self.config.latent_means,
             device: self.device.clone().inner(),
         }
     }
@@ -345,7 +346,7 @@ impl Agent {
                     ],
                     0,
                 );
-                values(nets.latents(both, rng))
+                values(nets.latents(both, self.config.latent_means, rng))
             }
             Representation::Lili(l) => {
                 let mut taus = pair_batch(windows, scale).taus;

@@ -39,6 +39,8 @@ pub struct Planner {
     pub(super) rep_reward_scale: f32,
     /// Whether the policy reads the step's share of the interaction (`AgentConfig::time_input`).
     pub(super) time_input: bool,
+    /// Whether RILI's latent holds means rather than samples (`AgentConfig::latent_means`).
+    pub(super) latent_means: bool,
     pub(super) device: Device,
 }
 
@@ -84,7 +86,7 @@ impl Planner {
             PlannerRep::Rili(nets) => {
                 let z = nets.strategies(taus);
                 let zd = z.dims()[1];
-                values(nets.latents(z.reshape([1, k, zd]), rng))
+                values(nets.latents(z.reshape([1, k, zd]), self.latent_means, rng))
             }
             PlannerRep::Lili(nets) => values(nets.encode(taus)),
             PlannerRep::None => unreachable!("methods without a latent return early"),

@@ -66,7 +66,7 @@ impl Preset {
 
 impl AgentConfig {
     /// The keys only a partner model reads (see [`super::Method::has_representation`]).
-    pub const REPRESENTATION_KEYS: [&'static str; 7] = [
+    pub const REPRESENTATION_KEYS: [&'static str; 8] = [
         "z_dim",
         "p_dim",
         "rep_hidden",
@@ -74,6 +74,7 @@ impl AgentConfig {
         "rep_reward_scale",
         "sili_beta",
         "sili_scale",
+        "latent_means",
     ];
 
     /// The keys whose values differ from `base`'s, with this configuration's values: the
@@ -164,6 +165,7 @@ mod tests {
             "critic_updates",
             "time_input",
             "n_step",
+            "latent_means",
         ] {
             assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
         }

@@ -104,16 +104,25 @@ impl RiliNets {
             .mul_scalar(100.0)
     }
 
-    /// Latents from windows of four strategies: `[m, 4, Z] -> [m, 2Z + P]`.
-    pub fn latents(&self, z: Tensor<3>, rng: &mut SeededRng) -> Tensor<2> {
+    /// Latents from windows of four strategies: `[m, 4, Z] -> [m, 2Z + P]`; with `means`, the
+    /// means of p and ẑ stand for their samples and nothing is drawn from `rng`.
+    pub fn latents(&self, z: Tensor<3>, means: bool, rng: &mut SeededRng) -> Tensor<2> {
         let [m, k, zd] = z.dims();
         let device = z.device();
         let (mp, lvp) = gaussian(self.enc_p.forward(z.clone().reshape([m, k * zd])), self.p);
-        let p = reparameterise(mp, lvp, normal(m, self.p, rng, &device));
+        let p = if means {
+            mp
+        } else {
+            reparameterise(mp, lvp, normal(m, self.p, rng, &device))
+        };
         let last = z.narrow(1, k - 1, 1).reshape([m, zd]);
         let (mz, lvz) = gaussian(self.pred.forward(Tensor::cat(vec![last, p.clone()], 1)), zd);
         let sigma = lvz.clone().mul_scalar(0.5).exp();
-        let zhat = mz + sigma.clone() * normal(m, zd, rng, &device);
+        let zhat = if means {
+            mz
+        } else {
+            mz + sigma.clone() * normal(m, zd, rng, &device)
+        };
         Tensor::cat(vec![zhat, sigma, p], 1)
     }
 

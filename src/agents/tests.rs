@@ -284,3 +284,29 @@ fn planning_on_plain_arrays_gives_the_actions_of_the_tensor_actor() {
         }
     }
 }
+
+#[test]
+fn rili_with_latent_means_gives_one_latent_per_history_and_draws_nothing() {
+    use rand::RngCore;
+    for means in [false, true] {
+        let (mut a, mut rng) = filled_with(Method::Rili, small().with_latent_means(means), 60);
+        for _ in 0..3 {
+            a.update(&mut rng);
+        }
+        let history: Vec<Interaction> = a.memory.iter().map(|(_, i)| i.clone()).collect();
+        let (mut r1, mut r2) = (SeededRng::seed_from_u64(1), SeededRng::seed_from_u64(2));
+        let (l1, l2) = (a.latent(&history, &mut r1), a.latent(&history, &mut r2));
+        assert_eq!(l1.len(), 30);
+        let fresh = SeededRng::seed_from_u64(1).next_u64();
+        if means {
+            assert_eq!(l1, l2);
+            assert_eq!(r1.next_u64(), fresh, "the latent drew from the generator");
+        } else {
+            // ẑ, its σ (φ reads the sampled p) and p all come from the draws.
+            for part in [0..10, 10..20, 20..30] {
+                assert_ne!(l1[part.clone()], l2[part]);
+            }
+            assert_ne!(r1.next_u64(), fresh);
+        }
+    }
+}
