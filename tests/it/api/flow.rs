@@ -18,7 +18,7 @@ async fn a_tag_participant_goes_from_entry_to_completion_code() {
     );
     let (s, state) = app.call(&p, "consent", json!({"agree": true})).await;
     assert_eq!((s, state["phase"].as_str()), (200, Some("instructions")));
-    let (_, state) = app.call(&p, "continue", json!({})).await;
+    let state = app.proceed(&p).await;
     assert_eq!(state["phase"], "practice");
     assert_eq!(state["robot"]["label"], "Practice robot");
     // Practice: one interaction against the scripted robot, which walks straight up.
@@ -42,7 +42,7 @@ async fn a_tag_participant_goes_from_entry_to_completion_code() {
     assert!(state["plan_digest"].as_str().unwrap().len() == 64);
     let state = app.play_block(&p, state, 0.5).await;
     assert_eq!(state["phase"], "break");
-    let (_, state) = app.call(&p, "continue", json!({})).await;
+    let state = app.proceed(&p).await;
     assert_eq!(state["robot"]["label"], "Robot B");
     let state = app.play_block(&p, state, 2.0).await;
     assert_eq!(state["phase"], "done");
@@ -84,7 +84,7 @@ async fn a_blocks_participant_goes_from_entry_to_completion_code() {
     let state = app.start_playing(&p).await;
     assert_eq!(state["phase"], "block1");
     app.play_block(&p, state, 4.0).await;
-    let (_, state) = app.call(&p, "continue", json!({})).await;
+    let state = app.proceed(&p).await;
     let state = app.play_block(&p, state, 1.0).await;
     assert_eq!(state["phase"], "done");
     assert_eq!(
@@ -193,7 +193,7 @@ async fn counterbalancing_stays_balanced_over_20_finishers_with_dropouts() {
             continue;
         }
         app.play_block(&p, state, 1.0).await;
-        let (_, state) = app.call(&p, "continue", json!({})).await;
+        let state = app.proceed(&p).await;
         assert_eq!(app.play_block(&p, state, 1.0).await["phase"], "done");
     }
     let ab = app
@@ -212,7 +212,7 @@ async fn newcomers_are_balanced_by_those_finished_or_still_playing() {
     let (first, _) = app.enter("tag", json!({"bot": true})).await;
     let state = app.start_playing(&first).await;
     app.play_block(&first, state, 1.0).await;
-    let (_, state) = app.call(&first, "continue", json!({})).await;
+    let state = app.proceed(&first).await;
     assert_eq!(app.play_block(&first, state, 1.0).await["phase"], "done");
     // One AB finished; three arrive while the others still play: BA, then BA (AB and BA tie
     // at one each, BA has fewer finished), then AB (two BA playing against one AB finished).
@@ -249,7 +249,7 @@ async fn the_agents_update_counts_grow_after_interactions_arrive() {
     let (p, _) = app.enter("tag", json!({})).await;
     let state = app.start_playing(&p).await;
     app.play_block(&p, state, 1.0).await;
-    let (_, state) = app.call(&p, "continue", json!({})).await;
+    let state = app.proceed(&p).await;
     app.play_block(&p, state, 1.0).await;
     // 6 interactions each, learning after 2: 40 updates each, done in the background.
     for _ in 0..300 {

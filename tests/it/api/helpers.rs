@@ -173,14 +173,25 @@ impl TestApp {
         body
     }
 
-    /// Plays until the phase changes; returns the last state.
+    /// `continue` (from the instructions or the break); panics unless 200, returns the state.
+    pub async fn proceed(&self, p: &Person) -> Value {
+        let (s, v) = self.call(p, "continue", json!({})).await;
+        assert_eq!(s, 200, "continue got {v}");
+        v
+    }
+
+    /// Plays until the phase changes; returns the last state. Waits as a participant's page
+    /// does while the state says the robot is not ready (a robot whose learner has not yet
+    /// published its first snapshot, or is pretraining, answers a choice with 503).
     pub async fn play_block(&self, p: &Person, mut state: Value, pick: f64) -> Value {
         let phase = state["phase"].clone();
         while state["phase"] == phase {
-            let (s, v) = self
-                .call(p, "choices", TestApp::choice_for(&state, pick))
-                .await;
-            assert_eq!(s, 200, "{v}");
+            if !state["waiting"].is_null() {
+                state = self.wait_until_ready(p).await;
+            }
+            let choice = TestApp::choice_for(&state, pick);
+            let (s, v) = self.call(p, "choices", choice.clone()).await;
+            assert_eq!(s, 200, "the choice {choice} in the state {state} got {v}");
             state = v["state"].clone();
         }
         state

@@ -74,7 +74,7 @@ async fn an_experimenter_creates_closes_and_opens_a_study_and_excludes_a_partici
         .await;
     assert_eq!(s, 403, "closed to newcomers: {v}");
     app.play_block(&p, state, 1.0).await;
-    let (_, state) = app.call(&p, "continue", json!({})).await;
+    let state = app.proceed(&p).await;
     let state = app.play_block(&p, state, 1.0).await;
     assert_eq!(state["phase"], "done", "those already in carry on");
     let url = state["completion_url"].as_str().unwrap();
