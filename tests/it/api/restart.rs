@@ -47,13 +47,19 @@ async fn a_restart_keeps_every_interaction_and_resumes_the_agents() {
         .flow
         .learner(blocks, Method::Rili)
         .unwrap();
-    for _ in 0..600 {
+    // Up to five minutes, as `wait_until_ready`: pretraining shares the cores with whatever
+    // else runs.
+    for _ in 0..3000 {
         if b.status().ready {
             break;
         }
         tokio::time::sleep(std::time::Duration::from_millis(100)).await;
     }
-    assert!(b.status().ready);
+    assert!(
+        b.status().ready,
+        "the blocks RILI never became ready: {:?}",
+        b.status()
+    );
     app.stop().await;
 
     let mut again = options(dir.path().to_path_buf());

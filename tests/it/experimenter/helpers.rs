@@ -105,8 +105,9 @@ impl TestApp {
             if state["phase"] != phase {
                 break;
             }
-            // The blocks robots may still be pretraining: wait as a participant would.
-            for _ in 0..600 {
+            // The blocks robots may still be pretraining: wait as a participant would (up to
+            // five minutes: pretraining shares the cores with whatever else runs).
+            for _ in 0..3000 {
                 if state["waiting"].is_null() {
                     break;
                 }
