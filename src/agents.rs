@@ -157,6 +157,14 @@ pub struct AgentConfig {
     /// draw; the representation still trains on samples.
     #[config(default = false)]
     pub latent_means: bool,
+    /// Step size of the average reward per step that SAC subtracts from its rewards (reward
+    /// centering, Naik et al. 2024; 0: none, as the paper). The estimate moves by this share
+    /// of the batch's mean TD error each critic step, so the critics learn values relative to
+    /// the policy's average reward rather than its `r̄ / (1 − γ)`, about −10⁴ in Circle. A
+    /// constant subtracted from every reward of a task that never ends changes no policy's
+    /// ranking.
+    #[config(default = 0.0)]
+    pub reward_centering: f64,
     /// Seed of the initial weights.
     #[config(default = 0)]
     pub seed: u64,

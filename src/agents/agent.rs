@@ -109,6 +109,7 @@ impl Agent {
             tau: config.tau,
             alpha: config.alpha as f32,
             critic_layer_norm: config.critic_layer_norm,
+            reward_centering: config.reward_centering as f32,
             target_entropy: config.auto_alpha.then(|| {
                 config
                     .target_entropy

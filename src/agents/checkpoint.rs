@@ -39,6 +39,9 @@ pub struct Header {
     pub interactions_seen: u64,
     /// The hyper-parameters.
     pub config: AgentConfig,
+    /// Reward centering's average reward (absent without reward centering).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reward_center: Option<f32>,
 }
 
 /// A header as [`Agent::write_to`] writes it; hyper-parameters added since the checkpoint was
@@ -51,6 +54,8 @@ pub fn parse_header(bytes: &[u8]) -> anyhow::Result<Header> {
         updates: u64,
         interactions_seen: u64,
         config: serde_json::Map<String, serde_json::Value>,
+        #[serde(default)]
+        reward_center: Option<f32>,
     }
     let s: Stored = serde_json::from_slice(bytes).context("the checkpoint header is not valid")?;
     let config = AgentConfig::new()
@@ -62,6 +67,7 @@ pub fn parse_header(bytes: &[u8]) -> anyhow::Result<Header> {
         updates: s.updates,
         interactions_seen: s.interactions_seen,
         config,
+        reward_center: s.reward_center,
     })
 }
 
@@ -168,6 +174,7 @@ impl Agent {
             updates: self.updates,
             interactions_seen: self.interactions_seen,
             config: self.config.clone(),
+            reward_center: (self.config.reward_centering != 0.0).then(|| self.sac.reward_center()),
         };
         let mut frames = vec![
             serde_json::to_vec(&header)?,
@@ -235,6 +242,7 @@ impl Agent {
         agent.updates = header.updates;
         agent.interactions_seen = header.interactions_seen;
         let sac = &mut agent.sac;
+        sac.reward_center = header.reward_center.unwrap_or(0.0);
         sac.actor = load_module(sac.actor.clone(), read_frame(r)?)?;
         sac.critics = load_module(sac.critics.clone(), read_frame(r)?)?;
         sac.target = load_module(sac.target.clone(), read_frame(r)?)?;

@@ -166,6 +166,7 @@ mod tests {
             "time_input",
             "n_step",
             "latent_means",
+            "reward_centering",
         ] {
             assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
         }
@@ -295,7 +296,8 @@ mod tests {
             .with_auto_alpha(true)
             .with_critic_updates(2)
             .with_rep_reward_scale(0.01)
-            .with_sac_reward_scale(0.01);
+            .with_sac_reward_scale(0.01)
+            .with_reward_centering(0.01);
         for method in [Method::Rili, Method::Lili, Method::Oracle] {
             let (mut a, mut rng) = filled(method, config.clone(), 60);
             assert_eq!(a.sac.alpha(), 0.2f32.ln().exp());
@@ -314,6 +316,9 @@ mod tests {
             let mut b = Agent::load(&path, method, &spec).unwrap();
             b.set_memory(a.memory().clone());
             assert_eq!(b.sac.alpha(), alpha);
+            let center = a.sac.reward_center();
+            assert!(center < 0.0, "{method}: the average reward {center}");
+            assert_eq!(b.sac.reward_center(), center);
             let (mut ra, mut rb) = (SeededRng::seed_from_u64(3), SeededRng::seed_from_u64(3));
             let (la, lb) = (a.update(&mut ra).unwrap(), b.update(&mut rb).unwrap());
             assert_eq!(la, lb, "{method}: the next update after a reload");
@@ -324,6 +329,23 @@ mod tests {
                 let latent = |x: &Agent| x.latent(&history, &mut SeededRng::seed_from_u64(2));
                 assert_eq!(latent(&a), latent(&b));
             }
+        }
+    }
+
+    #[test]
+    fn without_reward_centering_a_checkpoint_has_no_average_reward() {
+        for (config, stored) in [
+            (small(), None),
+            (small().with_reward_centering(0.1), Some(0.0)),
+        ] {
+            let (a, _) = filled(Method::Sac, config, 1);
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("agent.ckpt");
+            a.save(&path).unwrap();
+            assert_eq!(Agent::read_header(&path).unwrap().reward_center, stored);
+            let bytes = std::fs::read(&path).unwrap();
+            let written = bytes.windows(16).any(|w| w == b"\"reward_center\":");
+            assert_eq!(written, stored.is_some());
         }
     }
 

@@ -1,5 +1,6 @@
 //! Soft actor-critic (Haarnoja et al., 2018): twin critics, Polyak-averaged targets, a
-//! tanh-squashed Gaussian actor and a fixed entropy weight α, as every agent here uses it.
+//! tanh-squashed Gaussian actor and a fixed entropy weight α, as every agent here uses it;
+//! optionally a learned α and rewards centred on a learned average (reward centering).
 //!
 //! Hidden layers use ReLU, as the authors' code does (the paper says tanh; either is allowed
 //! by the spec, and ReLU is several times faster in burn 0.22).
@@ -35,6 +36,8 @@ pub struct SacSettings {
     pub alpha: f32,
     /// Layer normalisation in the critics' hidden layers.
     pub critic_layer_norm: bool,
+    /// Step size of the average reward subtracted from the rewards (0: none).
+    pub reward_centering: f32,
     /// The target entropy when α is learned (`None`: α stays fixed).
     pub target_entropy: Option<f32>,
 }
@@ -76,6 +79,8 @@ pub struct Sac {
     pub(super) critic_opt: ModuleOptimizer,
     /// The learned log α and its optimiser, when α is learned.
     pub(super) log_alpha: Option<(LogAlpha, ModuleOptimizer)>,
+    /// The average reward per step subtracted from the rewards (0 without reward centering).
+    pub(super) reward_center: f32,
     settings: SacSettings,
     obs_dim: usize,
     action_dim: usize,
@@ -129,6 +134,7 @@ impl Sac {
             actor_opt: adam(),
             critic_opt: adam(),
             log_alpha,
+            reward_center: 0.0,
             settings,
             obs_dim,
             action_dim,
@@ -210,8 +216,10 @@ impl Sac {
         ));
 
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
-        let (critic, grads) = self.critic_grads(Tensor::cat(vec![obs.clone(), actions], 1), y);
+        let (critic, grads, error) =
+            self.critic_grads(Tensor::cat(vec![obs.clone(), actions], 1), y);
         self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
+        self.move_center(error);
 
         // Actor through the updated critics, whose weights stay out of this gradient.
         let (a, log_pi) = self
@@ -278,8 +286,45 @@ impl Sac {
         let (a2, log_pi2) = actor_now.squash(next_mean, next_log_std, noise);
         let (t1, t2) = self.target_values(Tensor::cat(vec![next_obs, a2], 1));
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
-        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        rewards + self.discounted(batch, soft)
+        self.rewards(batch) + self.discounted(batch, soft)
+    }
+
+    /// The batch's rewards as the TD target takes them: with reward centering each less the
+    /// average reward times the discounted steps it sums, `Σ_{j<k} γ^j = (1 − γ^k) / (1 − γ)`
+    /// (1 for a one-step reward).
+    pub(super) fn rewards(&self, batch: &Transitions) -> Tensor<2> {
+        let n = batch.rewards.len();
+        if self.settings.reward_centering == 0.0 {
+            return matrix(batch.rewards.clone(), n, 1, &self.inner);
+        }
+        let (c, g) = (self.reward_center, self.settings.gamma);
+        let centred = if batch.discounts.is_empty() {
+            batch.rewards.iter().map(|r| r - c).collect()
+        } else {
+            let steps = |d: f32| (1.0 - d) / (1.0 - g);
+            batch
+                .rewards
+                .iter()
+                .zip(&batch.discounts)
+                .map(|(r, d)| r - c * steps(*d))
+                .collect()
+        };
+        matrix(centred, n, 1, &self.inner)
+    }
+
+    /// Reward centering's step after a critic step: the average reward moves by its step size
+    /// times the batch's mean TD error `y − Q(s, a)` (both critics'), which is zero on average
+    /// once it matches the policy's average reward (Naik et al. 2024, the TD-error form, which
+    /// holds off-policy).
+    fn move_center(&mut self, mean_error: Option<f32>) {
+        if let Some(e) = mean_error {
+            self.reward_center += self.settings.reward_centering * e;
+        }
+    }
+
+    /// The average reward per step that reward centering subtracts (0 without it).
+    pub fn reward_center(&self) -> f32 {
+        self.reward_center
     }
 
     /// The next observations' values times their discounts: `γ` for every row, or each row's
@@ -309,10 +354,11 @@ impl Sac {
             ],
             1,
         );
-        let (critic, grads) = self.critic_grads(x, Tensor::from_inner(y));
+        let (critic, grads, error) = self.critic_grads(x, Tensor::from_inner(y));
         let s = &self.settings;
         self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
         self.target = polyak(self.target.clone(), &self.critics, s.tau);
+        self.move_center(error);
         critic
     }
 
@@ -328,19 +374,41 @@ impl Sac {
     }
 
     /// The critics' loss `Σ_j mean((Q_j(x) − y)²)` and its gradients (each critic's term with
-    /// a backward pass of its own: they share no parameter).
-    fn critic_grads(&self, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
+    /// a backward pass of its own: they share no parameter), and with reward centering the
+    /// mean TD error of both.
+    fn critic_grads(&self, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams, Option<f32>) {
         let (q1, q2) = (&self.critics.q1, &self.critics.q2);
-        let ((l1, g1), (l2, g2)) = (critic_term(q1, x.clone(), y.clone()), critic_term(q2, x, y));
-        (l1 + l2, add_grads(q2, g1, g2))
+        let errors = self.settings.reward_centering != 0.0;
+        let ((l1, g1, e1), (l2, g2, e2)) = (
+            critic_term(q1, x.clone(), y.clone(), errors),
+            critic_term(q2, x, y, errors),
+        );
+        (l1 + l2, add_grads(q2, g1, g2), mean_of(e1, e2))
     }
 }
 
-/// One critic's term of the critics' loss, `mean((Q(x) − y)²)`, and its gradients.
-fn critic_term(q: &Mlp, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams) {
-    let loss = (q.forward(x) - y).powi_scalar(2).mean();
+/// One critic's term of the critics' loss, `mean((Q(x) − y)²)`, its gradients, and when
+/// `error` is set the mean TD error `mean(y − Q(x))`.
+fn critic_term(
+    q: &Mlp,
+    x: Tensor<2>,
+    y: Tensor<2>,
+    error: bool,
+) -> (f32, GradientsParams, Option<f32>) {
+    let diff = q.forward(x) - y;
+    let mean_error = error.then(|| -diff.clone().inner().mean().into_scalar::<f32>());
+    let loss = diff.powi_scalar(2).mean();
     let value = loss.clone().into_scalar::<f32>();
-    (value, GradientsParams::from_grads(loss.backward(), q))
+    (
+        value,
+        GradientsParams::from_grads(loss.backward(), q),
+        mean_error,
+    )
+}
+
+/// The mean of both critics' mean TD errors, when they were asked for.
+fn mean_of(a: Option<f32>, b: Option<f32>) -> Option<f32> {
+    Some((a? + b?) / 2.0)
 }
 
 #[cfg(test)]
@@ -359,8 +427,7 @@ impl Sac {
         let (t1, t2) = self.target.forward(next_obs, a2);
         let alpha = self.alpha();
         let soft = t1.min_pair(t2) - log_pi2.mul_scalar(alpha);
-        let rewards = matrix(batch.rewards.clone(), n, 1, &self.inner);
-        let y = Tensor::from_inner(rewards + self.discounted(batch, soft));
+        let y = Tensor::from_inner(self.rewards(batch) + self.discounted(batch, soft));
         let obs = matrix(batch.obs.clone(), n, od, &self.device);
         let actions = matrix(batch.actions.clone(), n, ad, &self.device);
         let (q1, q2) = self.critics.forward(obs.clone(), actions);

@@ -3,7 +3,7 @@
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 
-use super::{Sac, SacLosses, Transitions, critic_term};
+use super::{Sac, SacLosses, Transitions, critic_term, mean_of};
 use crate::agents::nets::{matrix, normal_vec};
 use crate::agents::split::{add_grads, on_two_threads, own_leaves};
 use crate::rng::SeededRng;
@@ -54,7 +54,8 @@ impl Sac {
         // The critics' step: each critic's loss on the whole batch with its backward pass on a
         // thread of its own (they share no parameter), as the one-thread update computes them.
         let critics = [&self.critics.q1, &self.critics.q2];
-        let [(c0, g0), (c1, g1)] = on_two_threads(|j| {
+        let errors = s.reward_centering != 0.0;
+        let [(c0, g0, e0), (c1, g1, e1)] = on_two_threads(|j| {
             let x = Tensor::cat(
                 vec![
                     matrix(batch.obs.clone(), n, od, &device),
@@ -62,10 +63,11 @@ impl Sac {
                 ],
                 1,
             );
-            critic_term(critics[j], x, Tensor::from_inner(y.clone()))
+            critic_term(critics[j], x, Tensor::from_inner(y.clone()), errors)
         });
         let grads = add_grads(&self.critics.q2, g0, g1);
         self.critics = self.critic_opt.step(s.lr, self.critics.clone(), grads);
+        self.move_center(mean_of(e0, e1));
 
         // The actor's step through the updated critics, whose weights stay out of it: each half
         // of the rows on a thread, each half's sum divided by the whole batch's size.

@@ -40,9 +40,13 @@ fn two_threads_give_the_one_thread_update_to_rounding() {
             "{what}: {x} vs {y}"
         );
     };
-    for method in [Method::Rili, Method::Lili, Method::Sac] {
-        let (mut one, rng) = filled(method, 60);
-        let mut two = filled(method, 60).0;
+    let configs = [small(), small().with_reward_centering(0.05)];
+    for (method, config) in [Method::Rili, Method::Lili, Method::Sac]
+        .into_iter()
+        .flat_map(|m| configs.iter().map(move |c| (m, c.clone())))
+    {
+        let (mut one, rng) = filled_with(method, config.clone(), 60);
+        let mut two = filled_with(method, config, 60).0;
         two.set_two_threads(true);
         assert!(two.two_threads() && !one.two_threads());
         let (mut r1, mut r2) = (rng.clone(), rng);
@@ -65,6 +69,9 @@ fn two_threads_give_the_one_thread_update_to_rounding() {
                 assert!((x - y).abs() <= 1e-5, "{method:?}: {x} vs {y}");
             }
         }
+        let (c1, c2) = (one.sac.reward_center(), two.sac.reward_center());
+        close(c1, c2, "average reward");
+        assert_eq!(c1 != 0.0, one.config.reward_centering != 0.0);
         if method == Method::Rili {
             // The representation step stays on one thread and draws the same noise.
             assert_eq!(rili_params(&one), rili_params(&two));
@@ -137,4 +144,75 @@ fn a_sac_update_computes_the_products_it_needs_and_no_more() {
             "two threads: {two}"
         );
     }
+}
+
+#[test]
+fn reward_centering_learns_the_average_reward_and_the_critics_values_around_it() {
+    // Random actions in Circle cost about 100 a step. Centred, the estimate comes to the
+    // average reward of the data within a few hundred updates, while the critics, whose
+    // uncentred targets would drift towards r̄ / (1 − γ), stay near zero.
+    let (mut plain, mut r1) = filled(Method::Sac, 60);
+    let (mut centred, mut r2) = filled_with(Method::Sac, small().with_reward_centering(0.05), 60);
+    let rewards: Vec<f32> = centred
+        .memory
+        .iter()
+        .flat_map(|(_, i)| i.rewards.clone())
+        .collect();
+    let average = rewards.iter().sum::<f32>() / rewards.len() as f32;
+    assert!(average < -50.0, "random actions cost {average} a step");
+    assert_eq!(centred.sac.reward_center(), 0.0);
+    for _ in 0..300 {
+        plain.update(&mut r1).expect("ready");
+        centred.update(&mut r2).expect("ready");
+    }
+    assert_eq!(plain.sac.reward_center(), 0.0, "off, nothing is learned");
+    let center = centred.sac.reward_center();
+    assert!(
+        (center - average).abs() < 0.05 * average.abs(),
+        "the estimate {center} against the data's average {average}"
+    );
+    let windows = plain.memory.sample(8, &mut r1);
+    let batch = plain.transitions(&windows, &[]);
+    let n = batch.rewards.len();
+    let mean_q = |a: &Agent| {
+        let (od, ad) = (a.sac.obs_dim(), a.spec.action_dim);
+        let obs = super::nets::matrix(batch.obs.clone(), n, od, &a.device);
+        let actions = super::nets::matrix(batch.actions.clone(), n, ad, &a.device);
+        let (q, _) = a.sac.critics.forward(obs, actions);
+        q.inner().mean().into_scalar::<f32>()
+    };
+    let (q_plain, q_centred) = (mean_q(&plain), mean_q(&centred));
+    assert!(
+        q_centred.abs() < 0.25 * q_plain.abs(),
+        "mean Q centred {q_centred}, uncentred {q_plain}"
+    );
+}
+
+#[test]
+fn a_centred_reward_of_k_steps_loses_the_average_reward_of_each() {
+    // An n-step reward sums k discounted steps, so it loses Σ_{j<k} γ^j times the average.
+    let (mut a, _) = filled_with(Method::Sac, small().with_reward_centering(0.01), 1);
+    a.sac.reward_center = -50.0;
+    let g = a.config.gamma as f32;
+    let mut batch = super::sac::Transitions {
+        rewards: vec![-10.0, -20.0, -30.0],
+        ..Default::default()
+    };
+    let got = |a: &Agent, b: &super::sac::Transitions| values(a.sac.rewards(b));
+    assert_eq!(got(&a, &batch), [40.0, 30.0, 20.0], "one step each");
+    batch.discounts = vec![g, g * g, g * g * g];
+    let want = [
+        -10.0 + 50.0,
+        -20.0 + 50.0 * (1.0 + g),
+        -30.0 + 50.0 * (1.0 + g + g * g),
+    ];
+    for (x, y) in got(&a, &batch).iter().zip(want) {
+        assert!((x - y).abs() < 1e-3, "{x} against {y}");
+    }
+    let (plain, _) = filled(Method::Sac, 1);
+    assert_eq!(
+        got(&plain, &batch),
+        [-10.0, -20.0, -30.0],
+        "off: the raw rewards"
+    );
 }
