@@ -174,7 +174,7 @@ impl Agent {
             updates: self.updates,
             interactions_seen: self.interactions_seen,
             config: self.config.clone(),
-            reward_center: (self.config.reward_centering != 0.0).then(|| self.sac.reward_center()),
+            reward_center: self.sac.centres().then(|| self.sac.reward_center()),
         };
         let mut frames = vec![
             serde_json::to_vec(&header)?,

@@ -294,7 +294,7 @@ impl Sac {
     /// (1 for a one-step reward).
     pub(super) fn rewards(&self, batch: &Transitions) -> Tensor<2> {
         let n = batch.rewards.len();
-        if self.settings.reward_centering == 0.0 {
+        if !self.centres() {
             return matrix(batch.rewards.clone(), n, 1, &self.inner);
         }
         let (c, g) = (self.reward_center, self.settings.gamma);
@@ -325,6 +325,11 @@ impl Sac {
     /// The average reward per step that reward centering subtracts (0 without it).
     pub fn reward_center(&self) -> f32 {
         self.reward_center
+    }
+
+    /// Whether the rewards are centred (a `reward_centering` step size other than 0).
+    pub fn centres(&self) -> bool {
+        self.settings.reward_centering != 0.0
     }
 
     /// The next observations' values times their discounts: `γ` for every row, or each row's
@@ -378,7 +383,7 @@ impl Sac {
     /// mean TD error of both.
     fn critic_grads(&self, x: Tensor<2>, y: Tensor<2>) -> (f32, GradientsParams, Option<f32>) {
         let (q1, q2) = (&self.critics.q1, &self.critics.q2);
-        let errors = self.settings.reward_centering != 0.0;
+        let errors = self.centres();
         let ((l1, g1, e1), (l2, g2, e2)) = (
             critic_term(q1, x.clone(), y.clone(), errors),
             critic_term(q2, x, y, errors),

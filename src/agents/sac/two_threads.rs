@@ -54,7 +54,7 @@ impl Sac {
         // The critics' step: each critic's loss on the whole batch with its backward pass on a
         // thread of its own (they share no parameter), as the one-thread update computes them.
         let critics = [&self.critics.q1, &self.critics.q2];
-        let errors = s.reward_centering != 0.0;
+        let errors = self.centres();
         let [(c0, g0, e0), (c1, g1, e1)] = on_two_threads(|j| {
             let x = Tensor::cat(
                 vec![
