@@ -8,6 +8,7 @@
 pub mod figures;
 pub mod plan;
 pub mod report;
+pub mod reuse;
 pub mod run;
 pub mod slurm;
 

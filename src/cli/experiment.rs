@@ -7,7 +7,7 @@ use anyhow::{Context, bail};
 
 use crate::envs::EnvKind;
 use crate::experiments::plan::{Experiment, Plan, Preset, Sizes};
-use crate::experiments::{self, Selection, slurm};
+use crate::experiments::{self, Selection, reuse, slurm};
 use crate::sim::Player;
 
 mod progress;
@@ -110,6 +110,11 @@ pub struct RunOpts {
     /// Only runs of these variants, as `list` names them (`p05`, `n20`, `auto-alpha`, …).
     #[arg(long = "variant", value_delimiter = ',')]
     pub variants: Vec<String>,
+    /// Another plan's directory: a run that some finished run there has already learned
+    /// (the same environment, method, seed, switches, interactions and preset) takes its
+    /// learning from there and plays only its own phases after learning.
+    #[arg(long, value_name = "DIR")]
+    pub learned_in: Option<PathBuf>,
 }
 
 /// Options of `rili experiment report`.
@@ -148,6 +153,9 @@ pub struct SlurmOpts {
     /// The rili binary the tasks run (default: this one).
     #[arg(long)]
     pub binary: Option<PathBuf>,
+    /// Another plan's directory whose finished learning the tasks take (as for `run`).
+    #[arg(long, value_name = "DIR")]
+    pub learned_in: Option<PathBuf>,
 }
 
 /// Runs the subcommand.
@@ -217,7 +225,23 @@ fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
         variants: opts.variants,
     };
     let runs = selection.of(&plan)?;
+    let sources = match &opts.learned_in {
+        Some(source) => Some(reuse::find(source, &plan, &opts.out, &runs)?),
+        None => None,
+    };
     experiments::prepare(&opts.out, &plan)?;
+    if let (Some(sources), Some(source)) = (&sources, &opts.learned_in) {
+        reuse::copy(sources, &opts.out)?;
+        for (id, from) in &sources.found {
+            eprintln!("rili: {id}: learning taken from {}", from.display());
+        }
+        for id in &sources.unfinished {
+            eprintln!(
+                "rili: {id}: its run in {} has not finished learning, so it learns here",
+                source.display()
+            );
+        }
+    }
     let jobs = opts.jobs.map_or_else(
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         |j| j as usize,
@@ -258,6 +282,18 @@ fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
 
 fn write_slurm(opts: SlurmOpts) -> anyhow::Result<()> {
     let plan = Plan::new(opts.name, opts.sizes.sizes(opts.name));
+    let learned_in = match &opts.learned_in {
+        Some(source) => {
+            reuse::find(
+                source,
+                &plan,
+                &opts.out,
+                &plan.runs.iter().collect::<Vec<_>>(),
+            )?;
+            Some(absolute(source)?.display().to_string())
+        }
+        None => None,
+    };
     experiments::prepare(&opts.out, &plan)?;
     let dir = absolute(&opts.out)?;
     std::fs::create_dir_all(dir.join("slurm"))
@@ -272,6 +308,7 @@ fn write_slurm(opts: SlurmOpts) -> anyhow::Result<()> {
         checkpoint_every: opts.checkpoint_every,
         time: opts.time,
         partition: opts.partition,
+        learned_in,
     };
     let path = dir.join("job.sbatch");
     std::fs::write(&path, slurm::script(&plan, &job))

@@ -329,15 +329,22 @@ impl RunSpec {
         used_config(self.method, self.config.as_ref())
     }
 
-    /// True when this run learns exactly what `other` learns: every field of the two runs
-    /// the same but their place, name and variant, and the hyper-parameters compared as the
-    /// method reads them.
+    /// True when this run repeats `other`: it learns what `other` learns and has the same
+    /// phases after learning.
     fn repeats(&self, other: &RunSpec) -> bool {
+        self.learns_as(other) && self.segments == other.segments
+    }
+
+    /// True when this run's learning phase is exactly `other`'s under one preset: every field
+    /// of the two runs the same but their place, name, variant and phases after learning, and
+    /// the hyper-parameters compared as the method reads them.
+    pub fn learns_as(&self, other: &RunSpec) -> bool {
         let learned = |r: &RunSpec| RunSpec {
             index: 0,
             id: String::new(),
             variant: None,
             config: Some(r.used_config()),
+            segments: Vec::new(),
             ..r.clone()
         };
         learned(self) == learned(other)

@@ -17,6 +17,8 @@ pub struct Job {
     pub time: Option<String>,
     /// Slurm partition, if any.
     pub partition: Option<String>,
+    /// Another plan's directory (absolute) whose finished learning the tasks take, if any.
+    pub learned_in: Option<String>,
 }
 
 /// Quotes `s` for a POSIX shell.
@@ -73,6 +75,10 @@ pub fn script(plan: &Plan, job: &Job) -> String {
         s.preset.name(),
         job.checkpoint_every
     );
+    if let Some(source) = &job.learned_in {
+        out.pop();
+        out += &format!(" --learned-in {}\n", quote(source));
+    }
     out
 }
 
@@ -100,6 +106,7 @@ mod tests {
             checkpoint_every: 100,
             time: Some("02:00:00".into()),
             partition: None,
+            learned_in: None,
         };
         let text = script(&plan, &job);
         assert!(text.contains("#SBATCH --array=0-39\n"), "{text}");
@@ -110,5 +117,15 @@ mod tests {
             "exec '/opt/rili bin/rili' experiment run coordinate --out /scratch/coord --task \"$SLURM_ARRAY_TASK_ID\" --seeds 2 --interactions 500 --eval-interactions 1000 --preset paper --checkpoint-every 100 --jobs 1\n"
         ));
         assert_eq!(quote("it's"), r"'it'\''s'");
+
+        let reusing = Job {
+            learned_in: Some("/scratch/coordinate run".into()),
+            ..job
+        };
+        assert!(
+            script(&plan, &reusing).contains(
+                "--checkpoint-every 100 --jobs 1 --learned-in '/scratch/coordinate run'\n"
+            )
+        );
     }
 }

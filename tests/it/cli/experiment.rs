@@ -7,6 +7,7 @@ use super::helpers::{csv_rows, rili_ok};
 
 mod report;
 mod resume;
+mod reuse;
 mod slurm;
 
 /// `rili experiment run NAME --out DIR` with the given sizes and extra arguments.

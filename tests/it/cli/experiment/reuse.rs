@@ -1,0 +1,147 @@
+//! `--learned-in`: a run takes the learning another plan's run has finished and writes what it
+//! would have written learning by itself; a source that cannot serve is refused by name.
+
+use super::{TINY, read, run_args, summary_without_time};
+use std::path::Path;
+
+use crate::cli::helpers::{rili, rili_err, rili_ok};
+
+#[test]
+fn a_run_learned_in_another_plan_writes_what_it_writes_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let coordinate = dir.path().join("coordinate");
+    rili_ok(&run_args(
+        "coordinate",
+        &coordinate,
+        TINY,
+        &["--env", "circle-n", "--method", "rili,lili"],
+    ));
+    let alone = dir.path().join("alone");
+    rili_ok(&run_args("remember", &alone, TINY, &["--method", "rili"]));
+
+    let reused = dir.path().join("reused");
+    let source = coordinate.to_str().unwrap();
+    let out = rili(&run_args(
+        "remember",
+        &reused,
+        TINY,
+        &["--method", "rili,sac", "--learned-in", source],
+    ));
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let taken = coordinate.join("runs/circle-n-rili-s1");
+    assert!(
+        err.contains(&format!(
+            "circle-n-rili-s1: learning taken from {}",
+            taken.display()
+        )),
+        "{err}"
+    );
+    // SAC has no run in that plan: it learns here, and says nothing of it.
+    assert!(!err.contains("circle-n-sac-s1: learning taken"), "{err}");
+    assert!(reused.join("runs/circle-n-sac-s1/done.json").exists());
+
+    let (a, b) = (
+        alone.join("runs/circle-n-rili-s1"),
+        reused.join("runs/circle-n-rili-s1"),
+    );
+    // The weights' file names its parameters by ids drawn afresh in each process, so the
+    // frozen phases stand for it: they play the same model or differ.
+    for f in [
+        "interactions.csv",
+        "memory.bin",
+        "env.bin",
+        "segment-partner-1.csv",
+        "segment-partner-5.csv",
+    ] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs from the run that learned alone"
+        );
+    }
+    assert_eq!(summary_without_time(&a), summary_without_time(&b));
+    // Taken, not learned again: its learning time is the source's to the last digit.
+    assert_eq!(
+        read(&taken.join("summary.json")),
+        read(&b.join("summary.json"))
+    );
+    assert!(!b.join("checkpoint.bin").exists());
+
+    // Again: the run is finished, nothing is copied over it.
+    let before = read(&b.join("done.json"));
+    let again = rili(&run_args(
+        "remember",
+        &reused,
+        TINY,
+        &["--method", "rili", "--learned-in", source],
+    ));
+    assert!(again.status.success());
+    assert!(!String::from_utf8_lossy(&again.stderr).contains("learning taken"));
+    assert_eq!(read(&b.join("done.json")), before);
+}
+
+#[test]
+fn a_source_that_cannot_serve_is_refused_and_nothing_is_made() {
+    let dir = tempfile::tempdir().unwrap();
+    let coordinate = dir.path().join("coordinate");
+    rili_ok(&run_args(
+        "coordinate",
+        &coordinate,
+        TINY,
+        &["--env", "circle-n", "--method", "sac"],
+    ));
+    let target = dir.path().join("remember");
+    // No plan there.
+    let err = refused(&target, TINY, &dir.path().join("nowhere"));
+    assert!(
+        err.contains("--learned-in") && err.contains("holds no plan"),
+        "{err}"
+    );
+    // A plan at other sizes: none of its runs learns what these runs learn.
+    const LONGER: &[&str] = &[
+        "--seeds",
+        "1",
+        "--interactions",
+        "70",
+        "--eval-interactions",
+        "6",
+    ];
+    let err = refused(&target, LONGER, &coordinate);
+    assert!(
+        err.contains("no run of its plan (coordinate with 60 interactions per run, preset paper)")
+            && err.contains("(remember with 70 interactions, preset paper)"),
+        "{err}"
+    );
+    assert!(!target.exists(), "a refused source creates nothing");
+    // A job array's tasks would meet the same refusal: `slurm` refuses it before writing.
+    let err = rili_err(&[
+        "experiment",
+        "slurm",
+        "remember",
+        "--out",
+        target.to_str().unwrap(),
+        "--learned-in",
+        dir.path().join("nowhere").to_str().unwrap(),
+    ]);
+    assert!(err.contains("holds no plan"), "{err}");
+    assert!(!target.exists());
+
+    // The --out directory itself.
+    rili_ok(&run_args("remember", &target, TINY, &["--method", "sac"]));
+    let before = read(&target.join("runs/circle-n-sac-s1/done.json"));
+    let err = refused(&target, TINY, &target);
+    assert!(err.contains("is the --out directory itself"), "{err}");
+    assert_eq!(read(&target.join("runs/circle-n-sac-s1/done.json")), before);
+}
+
+/// `rili experiment run remember` of SAC into `target` at `sizes`, learned in `source`: its
+/// error.
+fn refused(target: &Path, sizes: &[&str], source: &Path) -> String {
+    let source = source.to_str().unwrap();
+    rili_err(&run_args(
+        "remember",
+        target,
+        sizes,
+        &["--method", "sac", "--learned-in", source],
+    ))
+}
