@@ -32,6 +32,16 @@ pub(super) const TINY: &[&str] = &[
     "6",
 ];
 
+/// [`TINY`] but for 70 learning interactions: a plan at other sizes.
+pub(super) const LONGER: &[&str] = &[
+    "--seeds",
+    "1",
+    "--interactions",
+    "70",
+    "--eval-interactions",
+    "6",
+];
+
 pub(super) fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()))
 }

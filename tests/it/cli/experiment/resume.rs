@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use super::{TINY, read, run_args, summary_without_time};
+use super::{LONGER, TINY, read, run_args, summary_without_time};
 use crate::cli::helpers::{rili_err, rili_ok};
 
 /// Starts a plan in a child process and kills it (SIGKILL) once its first checkpoint exists
@@ -144,15 +144,7 @@ fn task_runs_only_its_run_and_a_task_beyond_the_plan_changes_nothing() {
         err.contains("holds the plan of the experiment coordinate, not rapid"),
         "{err}"
     );
-    let other = [
-        "--seeds",
-        "1",
-        "--interactions",
-        "70",
-        "--eval-interactions",
-        "6",
-    ];
-    let err = rili_err(&run_args("coordinate", &plan, &other, &["--task", "3"]));
+    let err = rili_err(&run_args("coordinate", &plan, LONGER, &["--task", "3"]));
     assert!(err.contains("60 interactions there, 70 asked"), "{err}");
     assert_eq!(read(&plan.join("plan.json")), before);
     let runs = std::fs::read_dir(plan.join("runs")).unwrap().count();

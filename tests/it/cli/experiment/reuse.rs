@@ -1,21 +1,27 @@
 //! `--learned-in`: a run takes the learning another plan's run has finished and writes what it
 //! would have written learning by itself; a source that cannot serve is refused by name.
 
-use super::{TINY, read, run_args, summary_without_time};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use super::{LONGER, TINY, read, run_args, summary_without_time};
 use crate::cli::helpers::{rili, rili_err, rili_ok};
 
-#[test]
-fn a_run_learned_in_another_plan_writes_what_it_writes_alone() {
-    let dir = tempfile::tempdir().unwrap();
-    let coordinate = dir.path().join("coordinate");
+/// A coordinate plan of `methods` in Circle-N at [`TINY`] sizes, finished, in `root`.
+fn circle_n_source(root: &Path, methods: &str) -> PathBuf {
+    let coordinate = root.join("coordinate");
     rili_ok(&run_args(
         "coordinate",
         &coordinate,
         TINY,
-        &["--env", "circle-n", "--method", "rili,lili"],
+        &["--env", "circle-n", "--method", methods],
     ));
+    coordinate
+}
+
+#[test]
+fn a_run_learned_in_another_plan_writes_what_it_writes_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let coordinate = circle_n_source(dir.path(), "rili,lili");
     let alone = dir.path().join("alone");
     rili_ok(&run_args("remember", &alone, TINY, &["--method", "rili"]));
 
@@ -83,13 +89,7 @@ fn a_run_learned_in_another_plan_writes_what_it_writes_alone() {
 #[test]
 fn a_source_that_cannot_serve_is_refused_and_nothing_is_made() {
     let dir = tempfile::tempdir().unwrap();
-    let coordinate = dir.path().join("coordinate");
-    rili_ok(&run_args(
-        "coordinate",
-        &coordinate,
-        TINY,
-        &["--env", "circle-n", "--method", "sac"],
-    ));
+    let coordinate = circle_n_source(dir.path(), "sac");
     let target = dir.path().join("remember");
     // No plan there.
     let err = refused(&target, TINY, &dir.path().join("nowhere"));
@@ -98,14 +98,6 @@ fn a_source_that_cannot_serve_is_refused_and_nothing_is_made() {
         "{err}"
     );
     // A plan at other sizes: none of its runs learns what these runs learn.
-    const LONGER: &[&str] = &[
-        "--seeds",
-        "1",
-        "--interactions",
-        "70",
-        "--eval-interactions",
-        "6",
-    ];
     let err = refused(&target, LONGER, &coordinate);
     assert!(
         err.contains("no run of its plan (coordinate with 60 interactions per run, preset paper)")
