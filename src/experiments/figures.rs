@@ -112,6 +112,30 @@ fn seeds_note(report: &Report) -> String {
     seeds_text(report, true)
 }
 
+/// [`seeds_note`] of a figure that draws only the runs in `env`: other environments' runs,
+/// finished with fewer or more seeds, do not change what it says.
+fn seeds_note_in(report: &Report, env: &str) -> String {
+    let only = Report {
+        runs: report
+            .runs
+            .iter()
+            .filter(|r| r.env == env)
+            .cloned()
+            .collect(),
+        groups: report
+            .groups
+            .iter()
+            .filter(|g| g.env == env)
+            .cloned()
+            .collect(),
+        plan: report.plan.clone(),
+        windows: Vec::new(),
+        missing: Vec::new(),
+        figures: Vec::new(),
+    };
+    seeds_note(&only)
+}
+
 /// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
 /// error (a figure without bands may mix variants with fewer seeds: "up to"). Where groups have
 /// finished different numbers of seeds, a figure with bands gives the range and says that the
@@ -173,8 +197,9 @@ pub fn draw(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
             for env in e.envs() {
                 let env = env.name();
                 let title = format!(
-                    "{}: learning from scratch, 1% switches ({note})",
-                    env_title(env)
+                    "{}: learning from scratch, 1% switches ({})",
+                    env_title(env),
+                    seeds_note_in(report, env)
                 );
                 out.extend(learning_figure(
                     dir,
@@ -287,5 +312,22 @@ mod tests {
             seeds_text(&report(&[1, 2, 3], &[1, 3]), false),
             "mean of up to 3 seeds"
         );
+    }
+
+    #[test]
+    fn a_figure_of_one_environment_counts_the_seeds_of_that_environment() {
+        let mut r = report(&[1, 2, 3], &[3]);
+        let mut other = r.runs[0].clone();
+        other.env = "circle-n".into();
+        r.runs.push(other);
+        let mut group = r.groups[0].clone();
+        (group.env, group.seeds) = ("circle-n".into(), 1);
+        r.groups.push(group);
+        assert_eq!(seeds_note(&r), "mean of 1–3 seeds, ± standard error from 2");
+        assert_eq!(
+            seeds_note_in(&r, "circle"),
+            "mean of 3 seeds ± standard error"
+        );
+        assert_eq!(seeds_note_in(&r, "circle-n"), "1 seed of 3");
     }
 }

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use plotters::style::BLACK;
 
-use super::{curve, draw_lines, method_series, seeds_note, series};
+use super::{curve, draw_lines, method_series, seeds_note_in, series};
 use crate::experiments::report::{Report, WINDOW, mean_se};
 use crate::plot::{self, BarChart, LineChart, Reference, method_color, method_label};
 
@@ -16,7 +16,7 @@ pub(super) fn frozen_dynamics(dir: &Path, report: &Report) -> anyhow::Result<Opt
         title: format!(
             "Circle: final models frozen, {} interactions per dynamics ({})",
             report.plan.sizes.eval_interactions,
-            seeds_note(report)
+            seeds_note_in(report, "circle")
         ),
         y_label: "reward per interaction".into(),
         categories: (1..=4).map(|d| format!("Dynamics {d}")).collect(),
