@@ -115,25 +115,7 @@ fn seeds_note(report: &Report) -> String {
 /// [`seeds_note`] of a figure that draws only the runs in `env`: other environments' runs,
 /// finished with fewer or more seeds, do not change what it says.
 fn seeds_note_in(report: &Report, env: &str) -> String {
-    let only = Report {
-        runs: report
-            .runs
-            .iter()
-            .filter(|r| r.env == env)
-            .cloned()
-            .collect(),
-        groups: report
-            .groups
-            .iter()
-            .filter(|g| g.env == env)
-            .cloned()
-            .collect(),
-        plan: report.plan.clone(),
-        windows: Vec::new(),
-        missing: Vec::new(),
-        figures: Vec::new(),
-    };
-    seeds_note(&only)
+    seeds_text_of(report, true, &|e| e == env)
 }
 
 /// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
@@ -141,14 +123,30 @@ fn seeds_note_in(report: &Report, env: &str) -> String {
 /// finished different numbers of seeds, a figure with bands gives the range and says that the
 /// bands need two.
 fn seeds_text(report: &Report, bands: bool) -> String {
-    let finished: std::collections::BTreeSet<u64> = report.runs.iter().map(|r| r.seed).collect();
+    seeds_text_of(report, bands, &|_| true)
+}
+
+/// [`seeds_text`] over the runs and groups of the environments that `keep` accepts.
+fn seeds_text_of(report: &Report, bands: bool, keep: &dyn Fn(&str) -> bool) -> String {
+    let finished: std::collections::BTreeSet<u64> = report
+        .runs
+        .iter()
+        .filter(|r| keep(&r.env))
+        .map(|r| r.seed)
+        .collect();
     let (seeds, planned) = (finished.len(), report.plan.sizes.seeds);
     let of = if (seeds as u64) < planned {
         format!(" of {planned}")
     } else {
         String::new()
     };
-    let fewest = report.groups.iter().map(|g| g.seeds).min().unwrap_or(seeds);
+    let fewest = report
+        .groups
+        .iter()
+        .filter(|g| keep(&g.env))
+        .map(|g| g.seeds)
+        .min()
+        .unwrap_or(seeds);
     match (seeds, bands) {
         (1, _) => format!("1 seed{of}"),
         (_, true) if fewest < seeds => {
