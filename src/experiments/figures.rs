@@ -115,7 +115,12 @@ fn seeds_note(report: &Report) -> String {
 /// [`seeds_note`] of a figure that draws only the runs in `env`: other environments' runs,
 /// finished with fewer or more seeds, do not change what it says.
 fn seeds_note_in(report: &Report, env: &str) -> String {
-    seeds_text_of(report, true, &|e| e == env)
+    seeds_text_of(report, true, &|e, _| e == env)
+}
+
+/// [`seeds_note`] of a figure that draws only the runs of `variant` in `env`.
+fn seeds_note_of_variant(report: &Report, env: &str, variant: &str) -> String {
+    seeds_text_of(report, true, &|e, v| e == env && v == Some(variant))
 }
 
 /// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
@@ -123,15 +128,19 @@ fn seeds_note_in(report: &Report, env: &str) -> String {
 /// finished different numbers of seeds, a figure with bands gives the range and says that the
 /// bands need two.
 fn seeds_text(report: &Report, bands: bool) -> String {
-    seeds_text_of(report, bands, &|_| true)
+    seeds_text_of(report, bands, &|_, _| true)
 }
 
-/// [`seeds_text`] over the runs and groups of the environments that `keep` accepts.
-fn seeds_text_of(report: &Report, bands: bool, keep: &dyn Fn(&str) -> bool) -> String {
+/// [`seeds_text`] over the runs and groups whose environment and variant `keep` accepts.
+fn seeds_text_of(
+    report: &Report,
+    bands: bool,
+    keep: &dyn Fn(&str, Option<&str>) -> bool,
+) -> String {
     let finished: std::collections::BTreeSet<u64> = report
         .runs
         .iter()
-        .filter(|r| keep(&r.env))
+        .filter(|r| keep(&r.env, r.variant.as_deref()))
         .map(|r| r.seed)
         .collect();
     let (seeds, planned) = (finished.len(), report.plan.sizes.seeds);
@@ -143,7 +152,7 @@ fn seeds_text_of(report: &Report, bands: bool, keep: &dyn Fn(&str) -> bool) -> S
     let fewest = report
         .groups
         .iter()
-        .filter(|g| keep(&g.env))
+        .filter(|g| keep(&g.env, g.variant.as_deref()))
         .map(|g| g.seeds)
         .min()
         .unwrap_or(seeds);
@@ -220,8 +229,9 @@ pub fn draw(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
             {
                 let v = spec.variant.as_deref().unwrap_or_default();
                 let title = format!(
-                    "Circle, partners switching with probability {:.0}% ({note})",
-                    spec.p_switch * 100.0
+                    "Circle, partners switching with probability {:.0}% ({})",
+                    spec.p_switch * 100.0,
+                    seeds_note_of_variant(report, "circle", v)
                 );
                 out.extend(learning_figure(
                     dir,
@@ -327,5 +337,25 @@ mod tests {
             "mean of 3 seeds ± standard error"
         );
         assert_eq!(seeds_note_in(&r, "circle-n"), "1 seed of 3");
+    }
+
+    #[test]
+    fn a_figure_of_one_variant_counts_the_seeds_of_that_variant() {
+        let mut r = report(&[1, 2, 3], &[3]);
+        for row in &mut r.runs {
+            row.variant = Some("p01".into());
+        }
+        r.groups[0].variant = Some("p01".into());
+        let mut other = r.runs[0].clone();
+        other.variant = Some("p20".into());
+        r.runs.push(other);
+        let mut group = r.groups[0].clone();
+        (group.variant, group.seeds) = (Some("p20".into()), 1);
+        r.groups.push(group);
+        assert_eq!(
+            seeds_note_of_variant(&r, "circle", "p01"),
+            "mean of 3 seeds ± standard error"
+        );
+        assert_eq!(seeds_note_of_variant(&r, "circle", "p20"), "1 seed of 3");
     }
 }

@@ -125,6 +125,12 @@ pub fn run(
     let mut before = spec.interactions;
     for (k, segment) in spec.segments.iter().enumerate() {
         if !dir.join(segment_file(segment)).exists() {
+            // What was done before this phase, so that a run whose learning was taken or
+            // finished earlier first reports where it stands.
+            on(Event::Progress {
+                done: before,
+                total,
+            });
             play_segment(spec, k, segment, dir, &mut |done| {
                 on(Event::Progress {
                     done: before + done,
@@ -306,4 +312,49 @@ fn restore(path: &Path, spec: &RunSpec, sim: &mut Simulation) -> anyhow::Result<
         .context("the environment's state does not fit")?;
     sim.set_progress(saved.progress);
     Ok((saved.rng.restore(), saved.csv_len))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiments::plan::{Experiment, Plan, Sizes};
+
+    #[test]
+    fn a_run_resumed_between_phases_first_reports_what_was_done_before() {
+        let sizes = Sizes {
+            seeds: 1,
+            interactions: 20,
+            eval_interactions: 10,
+            preset: Preset::Paper,
+        };
+        let plan = Plan::new(Experiment::Ood, sizes);
+        let spec = plan.runs.iter().find(|r| r.method.name() == "sac").unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let mut first = Vec::new();
+        run(spec, Preset::Paper, dir, 10, &mut |e| first.push(e)).unwrap();
+        assert_eq!(first[0], Event::Progress { done: 0, total: 60 });
+
+        // Learning and the first three phases are done; the fourth is played again.
+        let last = spec.segments.last().unwrap();
+        fs::remove_file(dir.join(DONE_FILE)).unwrap();
+        fs::remove_file(dir.join(segment_file(last))).unwrap();
+        let mut again = Vec::new();
+        run(spec, Preset::Paper, dir, 10, &mut |e| again.push(e)).unwrap();
+        assert_eq!(
+            again[0],
+            Event::Progress {
+                done: 50,
+                total: 60
+            }
+        );
+        assert_eq!(
+            again[1],
+            Event::Progress {
+                done: 60,
+                total: 60
+            }
+        );
+        assert!(matches!(again[2], Event::Finished { .. }));
+    }
 }

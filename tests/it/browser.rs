@@ -7,9 +7,12 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use crate::cli::helpers::Killed;
+use crate::poll::poll;
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 /// The server prints its URL once it listens; blocks pretraining may come first.
@@ -19,16 +22,6 @@ const PLAY: Duration = Duration::from_secs(480);
 
 /// The server's admin token, for the experimenter's pages.
 const ADMIN_TOKEN: &str = "browser-test-admin-token";
-
-/// Kills the child process when dropped, so a failing assertion does not leave a server behind.
-struct KillOnDrop(Child);
-
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -62,7 +55,7 @@ fn missing_tools() -> Vec<String> {
 }
 
 /// Starts `rili serve` on a free port and returns it with the study URL it printed.
-fn start_server(data_dir: &Path) -> (KillOnDrop, String) {
+fn start_server(data_dir: &Path) -> (Killed, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_rili"))
         .args(["serve", "--addr", "127.0.0.1:0", "--data-dir"])
         .arg(data_dir)
@@ -82,7 +75,7 @@ fn start_server(data_dir: &Path) -> (KillOnDrop, String) {
         .spawn()
         .expect("start the server binary");
     let stdout = child.stdout.take().expect("server stdout");
-    let server = KillOnDrop(child);
+    let server = Killed(child);
 
     // Read stdout on a thread (and keep draining it, so the server never blocks on a full pipe).
     let (tx, rx) = mpsc::channel();
@@ -148,7 +141,7 @@ fn run_node(
     artifacts: &Path,
     admin_token: Option<&str>,
 ) -> std::process::ExitStatus {
-    let mut node = KillOnDrop(
+    let mut node = Killed(
         Command::new("node")
             .arg(script)
             .arg(url)
@@ -158,17 +151,10 @@ fn run_node(
             .spawn()
             .expect("start node"),
     );
-    let started = Instant::now();
-    loop {
-        if let Some(status) = node.0.try_wait().expect("wait for node") {
-            return status;
-        }
-        assert!(
-            started.elapsed() < PLAY,
-            "{script} did not finish within {PLAY:?}"
-        );
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    poll(PLAY, Duration::from_millis(200), || {
+        node.0.try_wait().expect("wait for node")
+    })
+    .unwrap_or_else(|| panic!("{script} did not finish within {PLAY:?}"))
 }
 
 #[test]

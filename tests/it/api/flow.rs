@@ -1,9 +1,12 @@
 //! A participant from entry to completion code, reloads, resubmissions, counterbalancing,
 //! and the agents learning from what arrives.
 
+use std::time::Duration;
+
 use serde_json::json;
 
 use super::helpers::TestApp;
+use crate::poll::poll_async;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_tag_participant_goes_from_entry_to_completion_code() {
@@ -252,12 +255,12 @@ async fn the_agents_update_counts_grow_after_interactions_arrive() {
     let state = app.proceed(&p).await;
     app.play_block(&p, state, 1.0).await;
     // 6 interactions each, learning after 2: 40 updates each, done in the background.
-    for _ in 0..300 {
-        if rili.status().updates >= 40 && lili.status().updates >= 40 {
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
+    poll_async(
+        Duration::from_secs(30),
+        Duration::from_millis(100),
+        async || (rili.status().updates >= 40 && lili.status().updates >= 40).then_some(()),
+    )
+    .await;
     assert_eq!(rili.status().updates, 40);
     assert_eq!(lili.status().updates, 40);
     assert_eq!(rili.status().replay, 6);

@@ -7,6 +7,8 @@ use rili::agents::AgentConfig;
 use rili::web::server::{self, RunningServer, ServerOptions};
 use serde_json::{Value, json};
 
+use crate::poll::when_robots_ready;
+
 /// A running server on a loopback port with its own data directory.
 pub struct TestApp {
     pub server: Option<RunningServer>,
@@ -150,15 +152,7 @@ impl TestApp {
 
     /// Polls the state until the robots can plan (pretraining of the blocks agents).
     pub async fn wait_until_ready(&self, p: &Person) -> Value {
-        // Up to five minutes: pretraining shares the cores with whatever else runs.
-        for _ in 0..3000 {
-            let v = self.state(p).await;
-            if v["waiting"].is_null() {
-                return v;
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        panic!("the robots never became ready");
+        when_robots_ready(async || self.state(p).await).await
     }
 
     /// A valid choice for the current interaction of a state.

@@ -11,6 +11,7 @@ use rili::study::Phase;
 use rili::web::server;
 
 use super::helpers::options;
+use crate::poll::poll_async;
 
 /// The flow over a fresh data directory with the tests' small study settings.
 async fn fresh() -> (Participation, tempfile::TempDir) {
@@ -32,14 +33,16 @@ async fn fresh() -> (Participation, tempfile::TempDir) {
 /// The state, once the robot of the current block can plan.
 async fn ready(f: &Participation, p: &ParticipantRow) -> StateView {
     // Up to five minutes: pretraining shares the cores with whatever else runs.
-    for _ in 0..15_000 {
-        let v = flow::view(f, p).await.unwrap();
-        if v.waiting.is_none() {
-            return v;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    panic!("the robot never became ready");
+    poll_async(
+        Duration::from_secs(300),
+        Duration::from_millis(20),
+        async || {
+            let v = flow::view(f, p).await.unwrap();
+            v.waiting.is_none().then_some(v)
+        },
+    )
+    .await
+    .expect("the robot became ready within five minutes")
 }
 
 /// Hiding where the participant hid last (always within the longest move).

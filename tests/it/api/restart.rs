@@ -1,8 +1,11 @@
 //! A restart on the same data directory keeps every interaction and resumes the agents.
 
+use std::time::Duration;
+
 use serde_json::json;
 
 use super::helpers::{TestApp, options};
+use crate::poll::poll_async;
 use rili::agents::Method;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -27,12 +30,12 @@ async fn a_restart_keeps_every_interaction_and_resumes_the_agents() {
         .flow
         .learner(study, method)
         .unwrap();
-    for _ in 0..300 {
-        if learner.status().updates >= 40 {
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
+    poll_async(
+        Duration::from_secs(30),
+        Duration::from_millis(100),
+        async || (learner.status().updates >= 40).then_some(()),
+    )
+    .await;
     let updates = learner.status().updates;
     assert_eq!(updates, 40);
     // Let the blocks robots finish pretraining (a shutdown would stop it and save nothing).
@@ -49,12 +52,12 @@ async fn a_restart_keeps_every_interaction_and_resumes_the_agents() {
         .unwrap();
     // Up to five minutes, as `wait_until_ready`: pretraining shares the cores with whatever
     // else runs.
-    for _ in 0..3000 {
-        if b.status().ready {
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
+    poll_async(
+        Duration::from_secs(300),
+        Duration::from_millis(100),
+        async || b.status().ready.then_some(()),
+    )
+    .await;
     assert!(
         b.status().ready,
         "the blocks RILI never became ready: {:?}",
@@ -78,12 +81,12 @@ async fn a_restart_keeps_every_interaction_and_resumes_the_agents() {
         .flow
         .learner(study, method)
         .unwrap();
-    for _ in 0..100 {
-        if learner.status().ready {
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
-    }
+    poll_async(
+        Duration::from_secs(5),
+        Duration::from_millis(50),
+        async || learner.status().ready.then_some(()),
+    )
+    .await;
     let status = learner.status();
     assert_eq!(status.updates, updates, "the checkpoint's update count");
     assert_eq!(

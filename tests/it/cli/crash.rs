@@ -3,11 +3,12 @@
 //! the robots resume from their checkpoints.
 
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rili::agents::Agent;
 
 use super::helpers::{TOKEN, free_port, serve};
+use crate::poll::poll;
 
 #[test]
 fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_is_stored_once() {
@@ -41,21 +42,13 @@ fn bots_survive_a_server_killed_with_sigkill_and_every_acknowledged_interaction_
         .unwrap();
     // Let the bots play and the robots learn and checkpoint for a while.
     let ckpt = rili::db::DataDir::new(dir.path()).checkpoint("tag", rili::agents::Method::Rili);
-    let started = Instant::now();
-    let mut saved = 0;
-    while started.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(200));
-        if let Ok(h) = Agent::read_header(&ckpt)
-            && h.updates > 0
-        {
-            saved = h.updates;
-            break;
-        }
-    }
-    assert!(
-        saved > 0,
-        "the RILI robot learned and saved a checkpoint before the crash"
-    );
+    let saved = poll(Duration::from_secs(60), Duration::from_millis(200), || {
+        Agent::read_header(&ckpt)
+            .ok()
+            .map(|h| h.updates)
+            .filter(|&u| u > 0)
+    })
+    .expect("the RILI robot learned and saved a checkpoint before the crash");
     // The learners yield to requests (nice 10), so their first checkpoint can come late; the
     // crash only means something while the bots are still playing.
     assert!(

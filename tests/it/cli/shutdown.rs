@@ -11,6 +11,7 @@ use rili::agents::{Agent, Method};
 use rili::envs::{EnvConfig, EnvKind};
 
 use super::helpers::{free_port, serve};
+use crate::poll::poll;
 
 /// Busy loops at the normal priority on every core (and one more) until dropped.
 struct Load(Arc<AtomicBool>, Vec<std::thread::JoinHandle<()>>);
@@ -73,27 +74,20 @@ fn sigterm_on_a_busy_machine_stops_the_server_promptly_and_keeps_everything() {
         .unwrap();
     // Play until the RILI robot has learned and saved: past 50 interactions it is behind.
     let ckpt = rili::db::DataDir::new(dir.path()).checkpoint("tag", Method::Rili);
-    let started = Instant::now();
-    while Agent::read_header(&ckpt).map_or(true, |h| h.updates == 0) {
-        assert!(started.elapsed() < Duration::from_secs(300), "no learning");
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    poll(Duration::from_secs(300), Duration::from_millis(200), || {
+        Agent::read_header(&ckpt).ok().filter(|h| h.updates > 0)
+    })
+    .expect("the RILI robot learned and saved within five minutes");
 
     let load = Load::start();
     std::thread::sleep(Duration::from_secs(1));
     let asked = Instant::now();
     // SAFETY: sends SIGTERM to our own child process.
     unsafe { libc::kill(server.0.id() as libc::pid_t, libc::SIGTERM) };
-    let status = loop {
-        if let Some(s) = server.0.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            asked.elapsed() < Duration::from_secs(60),
-            "the server did not stop within a minute on a busy machine"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = poll(Duration::from_secs(60), Duration::from_millis(50), || {
+        server.0.try_wait().unwrap()
+    })
+    .expect("the server stops within a minute on a busy machine");
     let took = asked.elapsed();
     drop(load);
     eprintln!(

@@ -7,6 +7,8 @@ use std::time::Duration;
 use rili::web::server::{self, RunningServer, ServerOptions};
 use serde_json::{Value, json};
 
+use crate::poll::when_robots_ready;
+
 pub use crate::api::helpers::options;
 pub use crate::cli::helpers::{csv_rows, rili_err, rili_ok};
 
@@ -87,15 +89,7 @@ impl TestApp {
         } else {
             self.call(p, "practice/skip", json!({})).await;
         }
-        // Up to five minutes: pretraining shares the cores with whatever else runs.
-        for _ in 0..3000 {
-            let v = self.state(p).await;
-            if v["waiting"].is_null() {
-                return v;
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        panic!("the robots never became ready");
+        when_robots_ready(async || self.state(p).await).await
     }
 
     /// Plays `n` interactions (or until the phase changes); returns the last state.
@@ -111,7 +105,7 @@ impl TestApp {
                 if state["waiting"].is_null() {
                     break;
                 }
-                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                tokio::time::sleep(Duration::from_millis(100)).await;
                 state = self.state(p).await;
             }
             let mut body = json!({"block": state["block"], "interaction": state["interaction"]});

@@ -3,10 +3,11 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use super::{LONGER, TINY, read, run_args, summary_without_time};
 use crate::cli::helpers::{rili_err, rili_ok};
+use crate::poll::poll;
 
 /// Starts a plan in a child process and kills it (SIGKILL) once its first checkpoint exists
 /// and `after` more has passed.
@@ -17,18 +18,14 @@ fn start_and_kill(args: &[&str], checkpoint: &Path, after: Duration) {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let started = Instant::now();
-    while !checkpoint.exists() {
+    poll(Duration::from_secs(600), Duration::from_millis(20), || {
         assert!(
             child.try_wait().unwrap().is_none(),
             "the run ended before its first checkpoint"
         );
-        assert!(
-            started.elapsed() < Duration::from_secs(600),
-            "no checkpoint"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+        checkpoint.exists().then_some(())
+    })
+    .expect("a checkpoint within ten minutes");
     std::thread::sleep(after);
     child.kill().unwrap();
     child.wait().unwrap();
