@@ -124,7 +124,7 @@ fn seeds_note_of_variant(report: &Report, env: &str, variant: &str) -> String {
 }
 
 /// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
-/// error (a figure without bands may mix variants with fewer seeds: "up to"). Where groups have
+/// error (a figure without bands may mix variants with fewer seeds: "up to", where some group has fewer). Where groups have
 /// finished different numbers of seeds, a figure with bands gives the range and says that the
 /// bands need two.
 fn seeds_text(report: &Report, bands: bool) -> String {
@@ -162,7 +162,8 @@ fn seeds_text_of(
             format!("mean of {fewest}–{seeds} seeds{of}, ± standard error from 2")
         }
         (_, true) => format!("mean of {seeds} seeds{of} ± standard error"),
-        (_, false) => format!("mean of up to {seeds} seeds{of}"),
+        (_, false) if fewest < seeds => format!("mean of up to {seeds} seeds{of}"),
+        (_, false) => format!("mean of {seeds} seeds{of}"),
     }
 }
 
@@ -319,6 +320,10 @@ mod tests {
         assert_eq!(
             seeds_text(&report(&[1, 2, 3], &[1, 3]), false),
             "mean of up to 3 seeds"
+        );
+        assert_eq!(
+            seeds_text(&report(&[1, 2, 3], &[3, 3]), false),
+            "mean of 3 seeds"
         );
     }
 
