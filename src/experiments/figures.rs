@@ -124,9 +124,9 @@ fn seeds_note_of_variant(report: &Report, env: &str, variant: &str) -> String {
 }
 
 /// How many seeds a figure's curves are the mean of; `bands` when it draws their standard
-/// error (a figure without bands may mix variants with fewer seeds: "up to", where some group has fewer). Where groups have
-/// finished different numbers of seeds, a figure with bands gives the range and says that the
-/// bands need two.
+/// error. A figure without bands may mix variants with fewer seeds, and says "up to" where some
+/// group has fewer. Where groups have finished different numbers of seeds, a figure with bands
+/// gives the range and says that the bands need two.
 fn seeds_text(report: &Report, bands: bool) -> String {
     seeds_text_of(report, bands, &|_, _| true)
 }
