@@ -99,6 +99,7 @@ pub struct Simulation {
     seed: u64,
     p_switch: f64,
     learning: bool,
+    mean_actions: bool,
     stream: u64,
     progress: Progress,
 }
@@ -162,6 +163,7 @@ impl Simulation {
             seed,
             p_switch,
             learning: true,
+            mean_actions: false,
             stream: 0,
             progress: Progress::default(),
         }
@@ -171,6 +173,12 @@ impl Simulation {
     /// and samples its actions from the policy from the first interaction on.
     pub fn set_learning(&mut self, on: bool) {
         self.learning = on;
+    }
+
+    /// While frozen, acts with the policy's mean action `bound · tanh(μ)` rather than a sample
+    /// (no effect while learning).
+    pub fn set_mean_actions(&mut self, on: bool) {
+        self.mean_actions = on;
     }
 
     /// Stores this run's interactions as the replay memory's stream `stream` (0 by default), so
@@ -261,10 +269,10 @@ impl Simulation {
         mut on_row: impl FnMut(&Row) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         let spec = self.env.spec().clone();
-        let mode = if self.learning {
-            Mode::Explore
-        } else {
-            Mode::Sample
+        let mode = match (self.learning, self.mean_actions) {
+            (true, _) => Mode::Explore,
+            (false, false) => Mode::Sample,
+            (false, true) => Mode::Greedy,
         };
         let mut action = vec![0.0f32; spec.action_dim];
         let started = std::time::Instant::now();

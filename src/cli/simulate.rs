@@ -41,6 +41,13 @@ pub struct Opts {
     /// Learning methods: continue the agent saved in this directory by `--save`.
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// With --resume: play the saved agent without learning (it stores nothing and never
+    /// updates), its actions sampled from the policy. How a trained model is evaluated.
+    #[arg(long, requires = "resume", conflicts_with = "save")]
+    pub frozen: bool,
+    /// With --frozen: act with the policy's mean action, bound · tanh(μ), instead of a sample.
+    #[arg(long, requires = "frozen")]
+    pub mean_actions: bool,
     /// Learning methods: the preset of hyper-parameters (`paper` is the spec's).
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     pub preset: Preset,
@@ -138,7 +145,10 @@ fn build(opts: &Opts, config: EnvConfig) -> anyhow::Result<Simulation> {
         Agent::new(method, &spec, config.with_seed(opts.seed))
     };
     agent.set_two_threads(opts.threads == 2);
-    Ok(Simulation::with_agent(opts.env, config, agent, opts.seed))
+    let mut sim = Simulation::with_agent(opts.env, config, agent, opts.seed);
+    sim.set_learning(!opts.frozen);
+    sim.set_mean_actions(opts.mean_actions);
+    Ok(sim)
 }
 
 /// The hyper-parameters of `--preset` with those of the `--agent-config` file over them, an

@@ -79,6 +79,67 @@ fn a_saved_agent_resumes_with_its_updates_and_memory() {
     assert_eq!(last_json(&stdout)["updates"], 50);
 }
 
+/// The reward of each interaction of a frozen Robot Oracle run, grouped by the partner's goal.
+fn frozen_robot_rewards(dir: &Path, name: &str, extra: &[&str]) -> Vec<Vec<String>> {
+    let ckpt = dir.join("ckpt");
+    let saved = ckpt.to_str().unwrap();
+    if !ckpt.join("agent.ckpt").exists() {
+        learn(dir, "oracle", "robot", "60", &["--save", saved]);
+    }
+    let out = dir.join(name);
+    let frozen = ["--resume", saved, "--frozen", "--switch", "0"];
+    let more = [&frozen[..], extra].concat();
+    let summary = last_json(&rili_ok(&simulate("robot", "oracle", "30", &out, &more)));
+    assert_eq!(summary["updates"], 0, "a frozen agent never updates");
+    let rows = csv_rows(&out.join("interactions.csv"));
+    let (reward, goal) = (2, 3);
+    assert_eq!((&*rows[0][reward], &*rows[0][goal]), ("reward", "goal"));
+    let mut by_goal = vec![Vec::new(); 3];
+    for row in &rows[1..] {
+        by_goal[row[goal].parse::<usize>().unwrap()].push(row[reward].clone());
+    }
+    by_goal
+}
+
+#[test]
+fn a_frozen_agent_with_mean_actions_repeats_itself_for_the_same_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    // The Oracle sees the state and the goal only, so its mean action makes every interaction
+    // with one goal the same; sampled actions do not.
+    let mean = frozen_robot_rewards(dir.path(), "mean", &["--mean-actions"]);
+    assert!(mean.iter().any(|r| r.len() > 1), "{mean:?}");
+    for rewards in &mean {
+        assert!(rewards.iter().all(|r| *r == rewards[0]), "{mean:?}");
+    }
+    let sampled = frozen_robot_rewards(dir.path(), "sampled", &[]);
+    assert!(
+        sampled
+            .iter()
+            .any(|r| r.len() > 1 && r.iter().any(|x| *x != r[0])),
+        "{sampled:?}"
+    );
+}
+
+#[test]
+fn frozen_and_mean_actions_are_refused_without_what_they_need_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let ckpt = dir.path().to_str().unwrap();
+    // (extra flags, the flag the error must name)
+    for (extra, named) in [
+        (&["--frozen"][..], "--resume"),
+        (&["--mean-actions"][..], "--frozen"),
+        (
+            &["--resume", ckpt, "--frozen", "--save", ckpt][..],
+            "--save",
+        ),
+    ] {
+        let err = rili_err(&simulate("robot", "oracle", "5", &out, extra));
+        assert!(err.contains(named), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} writes nothing");
+    }
+}
+
 #[test]
 fn resuming_from_another_method_is_refused() {
     let dir = tempfile::tempdir().unwrap();
