@@ -4,7 +4,7 @@ use std::path::Path;
 
 use std::collections::BTreeMap;
 
-use plotters::style::BLACK;
+use plotters::style::{BLACK, RGBColor};
 
 use super::{curve, draw_lines, method_series, seeds_note_in, series};
 use crate::experiments::report::{Report, WINDOW, mean_se};
@@ -130,10 +130,11 @@ pub(super) fn bound(dir: &Path, report: &Report, note: &str) -> anyhow::Result<O
     if by_key.is_empty() {
         return Ok(None);
     }
+    let new_partners = report.plan.sizes.eval_interactions;
     let label = |k: &str| match k {
-        "bound" => "PAC-Bayes bound (δ = 0.05)",
-        "cost_new" => "measured cost, 1,000 new partners",
-        _ => "measured cost, training partners",
+        "bound" => "PAC-Bayes bound (δ = 0.05)".to_string(),
+        "cost_new" => format!("measured cost, {new_partners} new partners"),
+        _ => "measured cost, training partners".to_string(),
     };
     let color = |k: &str| match k {
         "bound" => BLACK,
@@ -148,11 +149,17 @@ pub(super) fn bound(dir: &Path, report: &Report, note: &str) -> anyhow::Result<O
             .into_iter()
             .map(|(k, mut pts)| {
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let mut s = series(label(k).into(), color(k), pts);
+                let mut s = series(label(k), color(k), pts);
                 s.dashed = k == "bound";
                 s
             })
             .collect(),
+        // Costs are normalised to [0, 1], so a bound above 1 says nothing.
+        references: vec![Reference {
+            label: "the worst cost (1): a bound above it says nothing".into(),
+            y: 1.0,
+            color: RGBColor(127, 127, 127),
+        }],
         ..LineChart::default()
     };
     let name = "bound".to_string();

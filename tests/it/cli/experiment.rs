@@ -231,6 +231,15 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
     }
     assert!(!presets.contains("SAC fast"));
 
+    // The bound's figure names the plan's number of new partners and marks the worst cost.
+    let bound_svg = read(&root.path().join("bound/bound.svg"));
+    for label in [
+        "measured cost, 6 new partners",
+        "the worst cost (1): a bound above it says nothing",
+    ] {
+        assert!(bound_svg.contains(label), "bound.svg has no {label:?}");
+    }
+
     // The experiments' own columns: frozen dynamics for coordinate, the bound's numbers.
     let coordinate = csv_rows(&root.path().join("coordinate/summary.csv"));
     assert!(coordinate[0].contains(&"mean_reward_dynamics_4".to_string()));
