@@ -64,6 +64,8 @@ pub struct Series {
     pub err: Option<Vec<f64>>,
     /// Dashed instead of solid.
     pub dashed: bool,
+    /// A dot at each point, for lines through a few points.
+    pub markers: bool,
 }
 
 /// A horizontal reference line, dashed.
@@ -291,6 +293,11 @@ where
         drawn.label(&s.label).legend(move |(x, y)| {
             PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
         });
+        if s.markers {
+            chart
+                .draw_series(s.points.iter().map(|&p| Circle::new(p, 5, color.filled())))
+                .map_err(err)?;
+        }
     }
     chart
         .configure_series_labels()
@@ -416,6 +423,7 @@ mod tests {
                 points: vec![(50.0, -900.0), (150.0, -700.0), (250.0, -500.0)],
                 err: Some(vec![30.0, 20.0, 10.0]),
                 dashed: false,
+                markers: false,
             }],
             references: vec![Reference {
                 label: "greedy".into(),
@@ -484,6 +492,7 @@ mod tests {
                 points: Vec::new(),
                 err: None,
                 dashed: false,
+                markers: false,
             }],
             ..Default::default()
         };

@@ -104,6 +104,7 @@ fn series(label: String, color: RGBColor, points: Vec<(f64, f64, f64)>) -> Serie
         err: Some(points.iter().map(|p| p.2).collect()),
         points: points.iter().map(|p| (p.0, p.1)).collect(),
         dashed: false,
+        markers: false,
     }
 }
 
@@ -195,6 +196,41 @@ fn learning_figure(
     draw_lines(dir, name, &chart)
 }
 
+/// Rapid: each method's mean over its last 1,000 interactions of learning against the switch
+/// probability, a point per probability with a finished run.
+fn rapid_rates(dir: &Path, report: &Report, note: &str) -> anyhow::Result<Option<String>> {
+    let mut chart = LineChart {
+        title: format!("Circle: the last 1,000 interactions of learning by switch rate ({note})"),
+        x_label: "probability that the partner switches after an interaction (%)".into(),
+        y_label: "reward per interaction".into(),
+        ..LineChart::default()
+    };
+    for &m in report.plan.experiment.methods() {
+        let mut by_rate: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+        for r in report.runs.iter().filter(|r| r.method == m.name()) {
+            // In tenths of a percent, so that 5% and 20% are keys without rounding.
+            let key = (r.p_switch * 1000.0).round() as u64;
+            by_rate
+                .entry(key)
+                .or_default()
+                .push(r.mean_reward_last_1000);
+        }
+        let points: Vec<(f64, f64, f64)> = by_rate
+            .into_iter()
+            .map(|(k, v)| {
+                let (mean, se) = mean_se(&v);
+                (k as f64 / 10.0, mean, se)
+            })
+            .collect();
+        if !points.is_empty() {
+            let mut s = method_series(m, points);
+            s.markers = true;
+            chart.series.push(s);
+        }
+    }
+    draw_lines(dir, "rapid-rates".into(), &chart)
+}
+
 /// Draws the figures of `report` into `dir`; returns their names (each as .png and .svg).
 pub fn draw(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
     let mut out = Vec::new();
@@ -244,6 +280,7 @@ pub fn draw(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
                     false,
                 )?);
             }
+            out.extend(rapid_rates(dir, report, &note)?);
         }
         Experiment::Subtasks => out.extend(learning_figure(
             dir,

@@ -74,6 +74,7 @@ fn distance_over_the_study(rows: &[PlayedRow], per_robot: i64) -> LineChart {
             points,
             err: None,
             dashed: false,
+            markers: false,
         });
     }
     chart

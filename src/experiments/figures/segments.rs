@@ -151,6 +151,7 @@ pub(super) fn bound(dir: &Path, report: &Report, note: &str) -> anyhow::Result<O
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let mut s = series(label(k), color(k), pts);
                 s.dashed = k == "bound";
+                s.markers = true;
                 s
             })
             .collect(),

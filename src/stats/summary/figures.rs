@@ -107,6 +107,7 @@ pub fn of(data: &StudyData) -> Vec<Figure> {
                 .collect(),
             err: None,
             dashed: false,
+            markers: false,
         })
         .collect();
     out.push(Figure {

@@ -42,6 +42,7 @@ fn curve(rows: &[(String, i64, f64)], y_label: &str) -> plot::LineChart {
                 .collect(),
             err: None,
             dashed: false,
+            markers: false,
         })
         .to_vec();
     plot::LineChart {

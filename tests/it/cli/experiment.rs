@@ -79,7 +79,7 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
             &["--method", "lili"],
             4,
             20,
-            &["rapid-p01", "rapid-p20"],
+            &["rapid-p01", "rapid-p20", "rapid-rates"],
         ),
         // Thirty-step interactions through every learner that reads them whole.
         (
@@ -239,6 +239,12 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
     ] {
         assert!(bound_svg.contains(label), "bound.svg has no {label:?}");
     }
+
+    // Rapid's rates: a dot for each of LILI's four switch probabilities, the only method run.
+    let rates = read(&root.path().join("rapid/rapid-rates.svg"));
+    assert!(rates.contains("LILI") && !rates.contains("RILI"));
+    assert!(rates.contains("probability that the partner switches after an interaction (%)"));
+    assert_eq!(rates.matches("<circle").count(), 4, "{rates}");
 
     // The experiments' own columns: frozen dynamics for coordinate, the bound's numbers.
     let coordinate = csv_rows(&root.path().join("coordinate/summary.csv"));
