@@ -1,10 +1,12 @@
-//! The paper's simulations as plans of runs: `rili experiment list|run|report|slurm`.
+//! The paper's simulations as plans of runs: `rili experiment list|run|report|slurm|compare`.
 //!
 //! A plan ([`plan::Plan`]) is an experiment's runs at given sizes; its directory holds
 //! `plan.json` and one directory per run under `runs/` ([`run`]). Runs are independent, so a
 //! plan can be run `J` at a time on one machine or one task per run on a cluster ([`slurm`]);
-//! [`report`] aggregates whatever has finished.
+//! [`report`] aggregates whatever has finished, and [`compare`] sets any groups of runs side by
+//! side.
 
+pub mod compare;
 pub mod figures;
 pub mod plan;
 pub mod report;

@@ -33,6 +33,24 @@ pub fn method_color(method: &str) -> RGBColor {
     }
 }
 
+/// The `i`-th of ten distinct colours, for lines that are not methods: matplotlib's tab10 with
+/// grey first (for a baseline drawn first) and red last.
+pub fn palette(i: usize) -> RGBColor {
+    const COLORS: [RGBColor; 10] = [
+        RGBColor(127, 127, 127),
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+        RGBColor(214, 39, 40),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
 /// `c` halfway to white: the people's bars beside their robot's.
 pub fn lighter(c: RGBColor) -> RGBColor {
     let half = |x: u8| ((u16::from(x) + 255) / 2) as u8;

@@ -33,6 +33,8 @@ pub enum Command {
     Report(ReportOpts),
     /// Write a Slurm job array with one task per run of a plan.
     Slurm(SlurmOpts),
+    /// Compare groups of runs (of `rili simulate` or of plans): one figure, one table.
+    Compare(CompareOpts),
 }
 
 /// The sizes of a plan.
@@ -158,6 +160,31 @@ pub struct SlurmOpts {
     pub learned_in: Option<PathBuf>,
 }
 
+/// Options of `rili experiment compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareOpts {
+    /// Each group as LABEL=DIR[,DIR...]: its runs' directories (`rili simulate --out`, or a
+    /// plan's `runs/<id>`), one per seed, all of one length.
+    #[arg(required = true, value_name = "LABEL=DIR[,DIR...]")]
+    pub groups: Vec<experiments::compare::Group>,
+    /// Directory for NAME.csv, NAME-windows.csv and the figure NAME.png and NAME.svg
+    /// (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Stem of the files written.
+    #[arg(long, default_value = "compare")]
+    pub name: String,
+    /// The figure's title.
+    #[arg(long, default_value = "Mean reward per interaction")]
+    pub title: String,
+    /// Interactions per point of the figure.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    pub window: u64,
+    /// Interactions per column of the table (a last column holds the whole run).
+    #[arg(long, default_value_t = 1_000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub every: u64,
+}
+
 /// Runs the subcommand.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
     match opts.command {
@@ -169,7 +196,22 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Slurm(o) => write_slurm(o),
+        Command::Compare(o) => compare(o),
     }
+}
+
+fn compare(opts: CompareOpts) -> anyhow::Result<()> {
+    if opts.name.is_empty() || opts.name.contains(['/', '\\']) {
+        bail!("--name {:?} is not a file stem", opts.name);
+    }
+    let compared = experiments::compare::compare(&opts.groups, opts.window, opts.every)?;
+    let paths =
+        experiments::compare::write(&opts.out, &opts.name, &opts.title, opts.window, &compared)?;
+    print!("{}", experiments::compare::table(&compared));
+    for p in paths {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }
 
 fn list(opts: ListOpts) -> anyhow::Result<()> {

@@ -2,29 +2,10 @@
 
 use std::path::Path;
 
-use plotters::style::RGBColor;
-
 use super::{curve, seeds_text, series};
 use crate::experiments::plan::{fast_overrides, used_config};
 use crate::experiments::report::{Report, WINDOW};
-use crate::plot::{self, LineChart, method_color, method_label};
-
-/// A distinct colour for each of several variants.
-fn palette(i: usize) -> RGBColor {
-    const COLORS: [RGBColor; 10] = [
-        RGBColor(127, 127, 127),
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-        RGBColor(214, 39, 40),
-    ];
-    COLORS[i % COLORS.len()]
-}
+use crate::plot::{self, LineChart, method_color, method_label, palette};
 
 /// Fast: RILI's curve with each change and all of them, and each method with both presets.
 pub(super) fn fast(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
