@@ -15,7 +15,7 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::agents::{Method, Preset};
+use crate::agents::{AgentConfig, Method, Preset};
 use crate::bots::policy::Policy;
 use crate::bots::{self, BotConfig};
 use crate::db::export::{self, Format};
@@ -56,6 +56,10 @@ pub struct Opts {
     /// The robots' hyper-parameters.
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     pub preset: Preset,
+    /// A JSON file of agent hyper-parameters (any subset of `AgentConfig`) over those of the
+    /// preset, for both robots, as `rili simulate --agent-config` reads it.
+    #[arg(long)]
+    pub agent_config: Option<PathBuf>,
     /// How the robots learn (`lockstep`: every scheduled update before each plan, as the
     /// paper's robots did).
     #[arg(long, value_enum, default_value_t = LearningMode::Lockstep)]
@@ -75,6 +79,8 @@ struct Record {
     seed: u64,
     pretrain_interactions: u64,
     preset: Preset,
+    /// The keys of `--agent-config` over the preset (empty without it).
+    agent_config: serde_json::Map<String, serde_json::Value>,
     learning: LearningMode,
     concurrency: u64,
     started: String,
@@ -98,6 +104,12 @@ struct Person {
 
 /// Runs the dry run and writes its files.
 pub fn run(opts: Opts) -> anyhow::Result<()> {
+    // The hyper-parameters first: a refused --agent-config leaves --out as it was.
+    let (base, overrides) = match &opts.agent_config {
+        Some(path) => robots_base(opts.preset, path)
+            .with_context(|| format!("--agent-config {}", path.display()))?,
+        None => (AgentConfig::new(), serde_json::Map::new()),
+    };
     let data = opts.out.join("data");
     if data.exists() {
         bail!(
@@ -110,7 +122,26 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    runtime.block_on(dry_run(&opts, &data))
+    runtime.block_on(dry_run(&opts, &data, base, overrides))
+}
+
+/// The robots' configuration before the preset (the paper's with the keys of an
+/// `--agent-config` file over it) and those keys, checked: each a hyper-parameter of
+/// `AgentConfig` with a value of its type, and none that the preset sets (the server applies
+/// the preset over the robots' configuration, so such a key would be silently undone).
+fn robots_base(
+    preset: Preset,
+    path: &Path,
+) -> anyhow::Result<(AgentConfig, serde_json::Map<String, serde_json::Value>)> {
+    let given = super::simulate::read_overrides(path)?;
+    let base = AgentConfig::new()
+        .with_overrides(&given)
+        .map_err(anyhow::Error::msg)?;
+    let set = preset.config().differences(&AgentConfig::new());
+    if let Some(key) = given.keys().find(|k| set.contains_key(*k)) {
+        bail!("{key:?} is set by --preset {preset}; choose --preset paper to set it yourself");
+    }
+    Ok((base, given))
 }
 
 fn bar(len: u64, what: &str) -> ProgressBar {
@@ -122,7 +153,12 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     )
 }
 
-async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
+async fn dry_run(
+    opts: &Opts,
+    data: &Path,
+    base: AgentConfig,
+    overrides: serde_json::Map<String, serde_json::Value>,
+) -> anyhow::Result<()> {
     let started = Instant::now();
     let started_at = export::iso8601(crate::db::now_ms());
     let (slug, defaults) = match opts.game {
@@ -146,7 +182,7 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
         max_step: crate::participation::DEFAULT_MAX_STEP,
         seed: opts.seed,
         save_every: Duration::from_secs(60),
-        agent_config: crate::agents::AgentConfig::new(),
+        agent_config: base,
         preset: Some(opts.preset),
         admin_token: Some(token.clone()),
         learning: opts.learning,
@@ -295,6 +331,7 @@ async fn dry_run(opts: &Opts, data: &Path) -> anyhow::Result<()> {
             0
         },
         preset: opts.preset,
+        agent_config: overrides,
         learning: opts.learning,
         concurrency: opts.concurrency,
         started: started_at,

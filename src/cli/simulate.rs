@@ -164,12 +164,18 @@ pub fn agent_config(preset: Preset, file: Option<&Path>) -> anyhow::Result<Agent
 /// Reads agent hyper-parameters from JSON: the keys given override those of `base`, and a key
 /// that `AgentConfig` does not have is an error rather than a silent typo.
 fn load_agent_config(path: &Path, base: &AgentConfig) -> anyhow::Result<AgentConfig> {
+    base.with_overrides(&read_overrides(path)?)
+        .map_err(anyhow::Error::msg)
+}
+
+/// The keys and values of an `--agent-config` file, not yet checked against `AgentConfig`.
+pub fn read_overrides(path: &Path) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
     let text = fs::read_to_string(path).context("cannot read the file")?;
     let given: serde_json::Value = serde_json::from_str(&text).context("not valid JSON")?;
     let serde_json::Value::Object(given) = given else {
         bail!("expected a JSON object of hyper-parameters");
     };
-    base.with_overrides(&given).map_err(anyhow::Error::msg)
+    Ok(given)
 }
 
 /// Creates `--out` and the CSV file in it, naming the argument when that fails.

@@ -11,6 +11,9 @@ fn json(path: &std::path::Path) -> serde_json::Value {
 #[test]
 fn a_tiny_dry_run_of_each_study_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("agent.json");
+    std::fs::write(&config, r#"{"rep_lr": 0.003}"#).unwrap();
+    let config = config.to_str().unwrap();
     for (game, extra, figures, preset) in [
         (
             "tag",
@@ -24,7 +27,14 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
         ),
         (
             "blocks",
-            vec!["--pretrain-interactions", "60", "--preset", "fast"],
+            vec![
+                "--pretrain-interactions",
+                "60",
+                "--preset",
+                "fast",
+                "--agent-config",
+                config,
+            ],
             [
                 "blocks-matching-blocks",
                 "blocks-matching-blocks-by-interaction",
@@ -85,13 +95,21 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
             };
             assert!(people_rule, "not one of the people's rules: {rule}");
         }
-        // The study and its robots carry the preset the dry run was given.
+        // The study and its robots carry the preset the dry run was given, and the blocks
+        // robots the key of its --agent-config over the preset.
         let study = json(&out.join("study.json"));
         assert_eq!(study["study"]["preset"], preset, "{study}");
+        let rep_lr = if game == "blocks" { 0.003 } else { 0.001 };
         for m in ["rili", "lili"] {
             let config = &study["robots"][m]["config"];
             let scale = if preset == "fast" { 0.01 } else { 1.0 };
             assert_eq!(config["rep_reward_scale"], scale, "{m}: {config}");
+            assert_eq!(config["rep_lr"], rep_lr, "{m}: {config}");
+        }
+        let overrides = &record["agent_config"];
+        match game {
+            "blocks" => assert_eq!(overrides, &serde_json::json!({"rep_lr": 0.003})),
+            _ => assert_eq!(overrides, &serde_json::json!({})),
         }
         let analysis = json(&out.join("analysis.json"));
         assert_eq!(analysis["completed_pairs"], 2, "{analysis}");
@@ -117,6 +135,66 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
         dir.path().join("tag").to_str().unwrap(),
     ]);
     assert!(again.contains("--out"), "{again}");
+}
+
+#[test]
+fn a_bad_agent_config_is_refused_by_name_before_anything_is_made() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, (text, preset, named)) in [
+        (r#"{"rep_lrr": 0.003}"#, "paper", "rep_lrr"),
+        (r#"{"rep_lr": "fast"}"#, "paper", "wrong type"),
+        (r#"[0.003]"#, "paper", "JSON object"),
+        (r#"{"rep_lr": 0.003"#, "paper", "not valid JSON"),
+        // `fast` sets this key itself, over whatever the file says.
+        (
+            r#"{"rep_reward_scale": 0.1}"#,
+            "fast",
+            "set by --preset fast",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let file = dir.path().join(format!("agent-{i}.json"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.path().join(format!("out-{i}"));
+        let err = rili_err(&[
+            "dryrun",
+            "tag",
+            "--out",
+            out.to_str().unwrap(),
+            "--participants",
+            "1",
+            "--interactions-per-robot",
+            "1",
+            "--preset",
+            preset,
+            "--agent-config",
+            file.to_str().unwrap(),
+        ]);
+        assert!(
+            err.contains("--agent-config") && err.contains(named),
+            "{text}: {err}"
+        );
+        assert!(!out.exists(), "{text}: --out was made");
+    }
+    // The same key is the file's to set under `paper`.
+    let file = dir.path().join("agent-4.json");
+    let out = dir.path().join("paper");
+    rili_ok(&[
+        "dryrun",
+        "tag",
+        "--out",
+        out.to_str().unwrap(),
+        "--participants",
+        "1",
+        "--interactions-per-robot",
+        "1",
+        "--agent-config",
+        file.to_str().unwrap(),
+    ]);
+    let study = json(&out.join("study.json"));
+    assert_eq!(study["robots"]["rili"]["config"]["rep_reward_scale"], 0.1);
 }
 
 #[test]
