@@ -1,9 +1,11 @@
 //! `rili dryrun` at tiny sizes: it plays the study through a real server, verifies the stored
 //! data and writes the exports, the analysis, its record and the paper's figures.
 
+use std::path::Path;
+
 use super::helpers::{csv_rows, rili_err, rili_ok};
 
-fn json(path: &std::path::Path) -> serde_json::Value {
+fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap()
 }
@@ -158,20 +160,7 @@ fn a_bad_agent_config_is_refused_by_name_before_anything_is_made() {
         let file = dir.path().join(format!("agent-{i}.json"));
         std::fs::write(&file, text).unwrap();
         let out = dir.path().join(format!("out-{i}"));
-        let err = rili_err(&[
-            "dryrun",
-            "tag",
-            "--out",
-            out.to_str().unwrap(),
-            "--participants",
-            "1",
-            "--interactions-per-robot",
-            "1",
-            "--preset",
-            preset,
-            "--agent-config",
-            file.to_str().unwrap(),
-        ]);
+        let err = rili_err(&one_tag_interaction(&out, preset, &file));
         assert!(
             err.contains("--agent-config") && err.contains(named),
             "{text}: {err}"
@@ -181,20 +170,28 @@ fn a_bad_agent_config_is_refused_by_name_before_anything_is_made() {
     // The same key is the file's to set under `paper`.
     let file = dir.path().join("agent-4.json");
     let out = dir.path().join("paper");
-    rili_ok(&[
+    rili_ok(&one_tag_interaction(&out, "paper", &file));
+    let study = json(&out.join("study.json"));
+    assert_eq!(study["robots"]["rili"]["config"]["rep_reward_scale"], 0.1);
+}
+
+/// The arguments of a tag dry run of one participant and one interaction per robot.
+fn one_tag_interaction<'a>(out: &'a Path, preset: &'a str, config: &'a Path) -> Vec<&'a str> {
+    let (out, config) = (out.to_str().unwrap(), config.to_str().unwrap());
+    vec![
         "dryrun",
         "tag",
         "--out",
-        out.to_str().unwrap(),
+        out,
         "--participants",
         "1",
         "--interactions-per-robot",
         "1",
+        "--preset",
+        preset,
         "--agent-config",
-        file.to_str().unwrap(),
-    ]);
-    let study = json(&out.join("study.json"));
-    assert_eq!(study["robots"]["rili"]["config"]["rep_reward_scale"], 0.1);
+        config,
+    ]
 }
 
 #[test]
