@@ -155,8 +155,8 @@ impl Report {
 
 /// Aggregates the finished runs of the plan in `dir` and writes the report's files there. A run
 /// `dir` has not finished is taken from the first of the `earlier` reports that has it, planned
-/// as now; an earlier report of another experiment or other sizes is refused before anything is
-/// written.
+/// as now (under its name or another); an earlier report of another experiment or other sizes
+/// is refused before anything is written.
 pub fn write(dir: &Path, earlier: &[PathBuf]) -> anyhow::Result<Report> {
     let plan = load_plan(dir)?;
     let earlier = earlier
@@ -174,8 +174,8 @@ pub fn write(dir: &Path, earlier: &[PathBuf]) -> anyhow::Result<Report> {
             runs.push(row);
             windows.extend(w);
         } else if let Some((row, w)) = earlier.iter().find_map(|e| e.run(spec)) {
-            runs.push(row.clone());
-            windows.extend(w.cloned());
+            runs.push(row);
+            windows.extend(w);
         } else {
             missing.push(spec.id.clone());
         }

@@ -49,24 +49,33 @@ pub(super) fn read(path: &Path, plan: &Plan, dir: &Path) -> anyhow::Result<Earli
 
 impl Earlier {
     /// The earlier row and windows of `spec`, if this report has its run and the run was
-    /// planned there exactly as now (a plan of another version of rili may differ in some runs:
-    /// a variant added, a preset's keys changed; only the runs it planned alike are taken).
-    pub(super) fn run(
-        &self,
-        spec: &RunSpec,
-    ) -> Option<(&RunRow, impl Iterator<Item = &WindowRow>)> {
+    /// planned there exactly as now, or under another name (a variant renamed) with the same
+    /// learning and phases after it, relabelled with `spec`'s name. A plan of another version
+    /// of rili may differ in some runs (a variant added, a preset's keys changed); a run it
+    /// planned otherwise learned something else and is not taken.
+    pub(super) fn run(&self, spec: &RunSpec) -> Option<(RunRow, Vec<WindowRow>)> {
         let alike = |r: &&RunSpec| {
             RunSpec {
                 index: spec.index,
                 ..(*r).clone()
             } == *spec
         };
-        self.plan
-            .runs
-            .iter()
-            .find(|r| r.id == spec.id)
-            .filter(alike)?;
-        let row = self.runs.iter().find(|r| r.id == spec.id)?;
-        Some((row, self.windows.iter().filter(|w| w.id == spec.id)))
+        let planned = (self.plan.runs.iter().find(|r| r.id == spec.id))
+            .filter(alike)
+            .or_else(|| self.plan.runs.iter().find(|r| spec.repeats(r)))?;
+        let row = self.runs.iter().find(|r| r.id == planned.id)?;
+        let row = RunRow {
+            id: spec.id.clone(),
+            variant: spec.variant.clone(),
+            ..row.clone()
+        };
+        let windows = (self.windows.iter())
+            .filter(|w| w.id == planned.id)
+            .map(|w| WindowRow {
+                id: spec.id.clone(),
+                ..w.clone()
+            })
+            .collect();
+        Some((row, windows))
     }
 }

@@ -106,4 +106,16 @@ fn a_report_with_an_earlier_report_is_that_of_one_directory_holding_every_run() 
     assert!(merged.contains("1 of 20 runs finished"), "{merged}");
     let summary = read(&second.join("summary.csv"));
     assert!(!summary.contains(",sac,"), "{summary}");
+
+    // A run the earlier version named otherwise (a variant renamed) but planned alike is
+    // taken under its name in the plan: the report is again that of one directory.
+    let renamed = root.path().join("renamed.json");
+    std::fs::write(&renamed, text.replace("circle-sac-s1", "circle-sac-old-s1")).unwrap();
+    assert!(!read(&renamed).contains("\"circle-sac-s1\""));
+    let merged = with(&renamed);
+    assert!(merged.contains("2 of 20 runs finished"), "{merged}");
+    assert_eq!(
+        read(&second.join("summary.json")),
+        read(&both.join("summary.json"))
+    );
 }
