@@ -49,9 +49,9 @@ impl Preset {
     pub fn apply(self, base: AgentConfig) -> AgentConfig {
         match self {
             Self::Paper => base,
-            // The one change of the fast experiment's ablation that learns faster on every
-            // seed (docs/fast.md).
-            Self::Fast => base.with_rep_reward_scale(0.01),
+            // The change of the fast experiment's ablation that learns faster on every seed,
+            // and a representation that learns three times as fast (docs/fast.md).
+            Self::Fast => base.with_rep_reward_scale(0.01).with_rep_lr(0.003),
         }
     }
 
@@ -193,7 +193,7 @@ mod tests {
             changed,
             fast_keys(&AgentConfig::new(), &Preset::Fast.config())
         );
-        assert_eq!(changed, ["rep_reward_scale"]);
+        assert_eq!(changed, ["rep_lr", "rep_reward_scale"]);
         assert_eq!(Preset::parse("fast"), Ok(Preset::Fast));
         let err = Preset::parse("Fast").unwrap_err();
         assert_eq!(err, "preset must be paper or fast, not \"Fast\"");
@@ -253,7 +253,7 @@ mod tests {
         let fast = Preset::Fast.config().differences(&paper);
         assert_eq!(
             serde_json::Value::Object(fast),
-            serde_json::json!({"rep_reward_scale": 0.01})
+            serde_json::json!({"rep_lr": 0.003, "rep_reward_scale": 0.01})
         );
         let over = serde_json::json!({"critic_updates": 2, "time_input": true, "alpha": 0.05});
         let c = paper.with_overrides(over.as_object().unwrap()).unwrap();

@@ -127,8 +127,9 @@ pub fn run(opts: Opts) -> anyhow::Result<()> {
 
 /// The robots' configuration before the preset (the paper's with the keys of an
 /// `--agent-config` file over it) and those keys, checked: each a hyper-parameter of
-/// `AgentConfig` with a value of its type, and none that the preset sets (the server applies
-/// the preset over the robots' configuration, so such a key would be silently undone).
+/// `AgentConfig` with a value of its type, and none that the preset sets to another value
+/// (the server applies the preset over the robots' configuration, so such a key would be
+/// silently undone).
 fn robots_base(
     preset: Preset,
     path: &Path,
@@ -137,9 +138,13 @@ fn robots_base(
     let base = AgentConfig::new()
         .with_overrides(&given)
         .map_err(anyhow::Error::msg)?;
-    let set = preset.config().differences(&AgentConfig::new());
-    if let Some(key) = given.keys().find(|k| set.contains_key(*k)) {
-        bail!("{key:?} is set by --preset {preset}; choose --preset paper to set it yourself");
+    let robots = preset.apply(base.clone());
+    let undone = base.differences(&robots);
+    if let Some(key) = given.keys().find(|k| undone.contains_key(*k)) {
+        let value = &serde_json::to_value(&robots)?[key];
+        bail!(
+            "{key:?} is set by --preset {preset} to {value}; choose --preset paper to set it yourself"
+        );
     }
     Ok((base, given))
 }

@@ -31,7 +31,8 @@ pub enum Experiment {
     /// Every method learning from scratch in Robot with sub-tasks (the Appendix's harder task).
     Subtasks,
     /// RILI in Circle with each candidate change alone and all together (the ablation behind
-    /// the `fast` preset), LILI, SAC and the Oracle with the paper's settings, LILI with `fast`.
+    /// the `fast` preset), LILI, SAC and the Oracle with the paper's settings, LILI with the
+    /// representation's reward scale, RILI and LILI with `fast`.
     Fast,
 }
 
@@ -86,7 +87,7 @@ impl Experiment {
                 "Robot with eight goals and three sub-tasks of ten steps, learning from scratch (1% switches)"
             }
             Self::Fast => {
-                "RILI in Circle with each candidate change alone and together; LILI, SAC, Oracle with paper; LILI with fast"
+                "RILI in Circle with each candidate change alone and together; LILI, SAC, Oracle with paper; LILI with rep-scale; RILI and LILI with fast"
             }
         }
     }
@@ -277,8 +278,8 @@ pub struct Plan {
 impl Plan {
     /// The plan of `experiment` at `sizes`: for each environment, seed, variant and method,
     /// in that order, so that a partial sweep has every method of the first seeds. A run that
-    /// would learn exactly what an earlier run of the plan learns is left out (the fast
-    /// preset's RILI is one of the changes alone; SAC and the Oracle read none of its keys).
+    /// would learn exactly what an earlier run of the plan learns is left out (SAC and the
+    /// Oracle read none of the fast preset's keys).
     pub fn new(experiment: Experiment, sizes: Sizes) -> Self {
         let mut runs = Vec::new();
         for &env in experiment.envs() {
@@ -331,7 +332,7 @@ impl RunSpec {
 
     /// True when this run repeats `other`: it learns what `other` learns and has the same
     /// phases after learning.
-    fn repeats(&self, other: &RunSpec) -> bool {
+    pub fn repeats(&self, other: &RunSpec) -> bool {
         self.learns_as(other) && self.segments == other.segments
     }
 
@@ -389,18 +390,22 @@ mod tests {
         let plan = Plan::new(Experiment::Fast, Sizes::paper());
         let ids: Vec<&str> = plan.runs.iter().map(|r| r.id.as_str()).collect();
         // Per seed: the paper's settings for four methods, six changes and all of them for
-        // RILI, and the fast preset for LILI only: RILI's fast runs are its rep-scale runs,
-        // and SAC and the Oracle read no key of the preset.
-        assert_eq!(Preset::Fast.config().rep_reward_scale, 0.01);
-        assert_eq!(plan.runs.len(), 3 * (4 + 7 + 1));
-        assert!(ids.contains(&"circle-lili-fast-s3"));
-        for gone in [
+        // RILI, the representation's reward scale for LILI too, and the fast preset for RILI
+        // and LILI: SAC and the Oracle read no key of the preset.
+        assert_eq!(plan.runs.len(), 3 * (4 + 7 + 1 + 2));
+        for kept in [
+            "circle-rili-rep-scale-s1",
+            "circle-lili-rep-scale-s1",
             "circle-rili-fast-s1",
-            "circle-sac-fast-s1",
-            "circle-oracle-fast-s1",
+            "circle-lili-fast-s3",
         ] {
+            assert!(ids.contains(&kept), "{kept}");
+        }
+        for gone in ["circle-sac-fast-s1", "circle-oracle-fast-s1"] {
             assert!(!ids.contains(&gone), "{gone}");
         }
+        assert_eq!(ids[4], "circle-rili-rep-scale-s1");
+        assert_eq!(ids[14 + 4], "circle-rili-rep-scale-s2");
         assert!(plan.runs.iter().enumerate().all(|(i, r)| r.index == i));
         let sac = plan
             .runs

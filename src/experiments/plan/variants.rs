@@ -35,9 +35,9 @@ impl Experiment {
                 .collect(),
             Self::Fast => ablations()
                 .into_iter()
-                .map(|(name, every_method, config)| Variant {
+                .map(|(name, methods, config)| Variant {
                     name: Some(name.to_string()),
-                    methods: (!every_method).then(|| vec![Player::Rili]),
+                    methods,
                     config: Some(config),
                     ..plain.clone()
                 })
@@ -57,37 +57,63 @@ pub(super) struct Variant {
     pub(super) config: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
-/// The fast experiment's variants: (name, run with every method, hyper-parameters over the
-/// paper's). Each change alone for RILI, then all of them, then the `fast` preset for every
-/// method beside the paper's settings.
-fn ablations() -> Vec<(
+/// A variant of the fast experiment: its name, its methods when not all of the experiment's,
+/// and its hyper-parameters over the paper's.
+type Ablation = (
     &'static str,
-    bool,
+    Option<Vec<Player>>,
     serde_json::Map<String, serde_json::Value>,
-)> {
+);
+
+/// The fast experiment's variants: each change alone for RILI (the representation's
+/// reward scale for LILI too, the other partner model), then all of them, then the `fast`
+/// preset for every method beside the paper's settings.
+fn ablations() -> Vec<Ablation> {
     let json = |v: serde_json::Value| match v {
         serde_json::Value::Object(m) => m,
         _ => unreachable!("the variants are objects"),
     };
+    let rili = || Some(vec![Player::Rili]);
     let alone = [
-        ("rep-scale", serde_json::json!({"rep_reward_scale": 0.01})),
-        ("sac-scale", serde_json::json!({"sac_reward_scale": 0.01})),
-        ("layer-norm", serde_json::json!({"critic_layer_norm": true})),
-        ("auto-alpha", serde_json::json!({"auto_alpha": true})),
-        ("critics-2", serde_json::json!({"critic_updates": 2})),
+        (
+            "rep-scale",
+            Some(vec![Player::Rili, Player::Lili]),
+            serde_json::json!({"rep_reward_scale": 0.01}),
+        ),
+        (
+            "sac-scale",
+            rili(),
+            serde_json::json!({"sac_reward_scale": 0.01}),
+        ),
+        (
+            "layer-norm",
+            rili(),
+            serde_json::json!({"critic_layer_norm": true}),
+        ),
+        (
+            "auto-alpha",
+            rili(),
+            serde_json::json!({"auto_alpha": true}),
+        ),
+        (
+            "critics-2",
+            rili(),
+            serde_json::json!({"critic_updates": 2}),
+        ),
         (
             "explore-100",
+            rili(),
             serde_json::json!({"random_interactions": 100}),
         ),
     ];
     let mut all = serde_json::Map::new();
-    for (_, v) in &alone {
+    for (_, _, v) in &alone {
         all.extend(json(v.clone()));
     }
-    let mut out = vec![("paper", true, serde_json::Map::new())];
-    out.extend(alone.into_iter().map(|(n, v)| (n, false, json(v))));
-    out.push(("all", false, all));
-    out.push(("fast", true, fast_overrides()));
+    let mut out = vec![("paper", None, serde_json::Map::new())];
+    out.extend(alone.into_iter().map(|(n, m, v)| (n, m, json(v))));
+    out.push(("all", rili(), all));
+    out.push(("fast", None, fast_overrides()));
     out
 }
 

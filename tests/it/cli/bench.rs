@@ -33,7 +33,7 @@ fn bench_update_times_the_hyper_parameters_of_a_preset_and_an_agent_config() {
         (
             &["--method", "rili", "--preset", "fast"][..],
             "fast",
-            serde_json::json!({"rep_reward_scale": 0.01}),
+            serde_json::json!({"rep_lr": 0.003, "rep_reward_scale": 0.01}),
         ),
         (
             &["--method", "sac", "--agent-config", path][..],
@@ -50,7 +50,7 @@ fn bench_update_times_the_hyper_parameters_of_a_preset_and_an_agent_config() {
                 path,
             ][..],
             "fast",
-            serde_json::json!({"critic_updates": 2, "rep_reward_scale": 0.01}),
+            serde_json::json!({"critic_updates": 2, "rep_lr": 0.003, "rep_reward_scale": 0.01}),
         ),
     ] {
         let report = last_json(&rili_ok(&[&base[..], extra].concat()));

@@ -14,7 +14,8 @@ fn json(path: &Path) -> serde_json::Value {
 fn a_tiny_dry_run_of_each_study_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("agent.json");
-    std::fs::write(&config, r#"{"rep_lr": 0.003}"#).unwrap();
+    // `rep_lr` at the fast preset's own value is taken: the preset undoes nothing.
+    std::fs::write(&config, r#"{"latent_means": true, "rep_lr": 0.003}"#).unwrap();
     let config = config.to_str().unwrap();
     for (game, extra, figures, preset) in [
         (
@@ -98,19 +99,26 @@ fn a_tiny_dry_run_of_each_study_writes_its_files() {
             assert!(people_rule, "not one of the people's rules: {rule}");
         }
         // The study and its robots carry the preset the dry run was given, and the blocks
-        // robots the key of its --agent-config over the preset.
+        // robots the keys of its --agent-config over the preset.
         let study = json(&out.join("study.json"));
         assert_eq!(study["study"]["preset"], preset, "{study}");
-        let rep_lr = if game == "blocks" { 0.003 } else { 0.001 };
         for m in ["rili", "lili"] {
             let config = &study["robots"][m]["config"];
-            let scale = if preset == "fast" { 0.01 } else { 1.0 };
+            let (scale, rep_lr) = if preset == "fast" {
+                (0.01, 0.003)
+            } else {
+                (1.0, 0.001)
+            };
             assert_eq!(config["rep_reward_scale"], scale, "{m}: {config}");
             assert_eq!(config["rep_lr"], rep_lr, "{m}: {config}");
+            assert_eq!(config["latent_means"], game == "blocks", "{m}: {config}");
         }
         let overrides = &record["agent_config"];
         match game {
-            "blocks" => assert_eq!(overrides, &serde_json::json!({"rep_lr": 0.003})),
+            "blocks" => assert_eq!(
+                overrides,
+                &serde_json::json!({"latent_means": true, "rep_lr": 0.003})
+            ),
             _ => assert_eq!(overrides, &serde_json::json!({})),
         }
         let analysis = json(&out.join("analysis.json"));
@@ -147,11 +155,16 @@ fn a_bad_agent_config_is_refused_by_name_before_anything_is_made() {
         (r#"{"rep_lr": "fast"}"#, "paper", "wrong type"),
         (r#"[0.003]"#, "paper", "JSON object"),
         (r#"{"rep_lr": 0.003"#, "paper", "not valid JSON"),
-        // `fast` sets this key itself, over whatever the file says.
+        // `fast` sets these keys itself, over whatever the file says.
         (
             r#"{"rep_reward_scale": 0.1}"#,
             "fast",
             "set by --preset fast",
+        ),
+        (
+            r#"{"rep_lr": 0.002}"#,
+            "fast",
+            "set by --preset fast to 0.003",
         ),
     ]
     .into_iter()
@@ -169,6 +182,11 @@ fn a_bad_agent_config_is_refused_by_name_before_anything_is_made() {
     }
     // The same key is the file's to set under `paper`.
     let file = dir.path().join("agent-4.json");
+    assert!(
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .contains("rep_reward_scale")
+    );
     let out = dir.path().join("paper");
     rili_ok(&one_tag_interaction(&out, "paper", &file));
     let study = json(&out.join("study.json"));

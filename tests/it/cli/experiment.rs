@@ -90,8 +90,8 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
             5,
             &["subtasks"],
         ),
-        // One seed of 12 runs: RILI, LILI and SAC with the paper's settings, RILI's rep-scale
-        // and LILI's fast.
+        // One seed of 14 runs: RILI, LILI and SAC with the paper's settings, and RILI and
+        // LILI with rep-scale and with fast (SAC's fast run is its paper run).
         (
             "fast",
             &[
@@ -100,8 +100,8 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
                 "--method",
                 "rili,lili,sac",
             ],
-            5,
-            12,
+            7,
+            14,
             &["fast-rili-ablation", "fast-presets"],
         ),
     ];
@@ -219,7 +219,8 @@ fn every_experiment_runs_and_reports_at_a_tiny_size() {
         }
     }
 
-    // Each method's fast curve: RILI's is its rep-scale run, SAC reads no key of the preset.
+    // Each method's fast curve: RILI's and LILI's are their fast runs, SAC reads no key of the
+    // preset.
     let presets = read(&root.path().join("fast/fast-presets.svg"));
     for label in [
         "RILI paper",
