@@ -114,7 +114,9 @@ pub struct RunOpts {
     pub variants: Vec<String>,
     /// Another plan's directory: a run that some finished run there has already learned
     /// (the same environment, method, seed, switches, interactions and preset) takes its
-    /// learning from there and plays only its own phases after learning.
+    /// learning from there and plays only its own phases after learning; a run whose first
+    /// interactions a finished run there learned (the same, over fewer interactions) carries
+    /// on from its end.
     #[arg(long, value_name = "DIR")]
     pub learned_in: Option<PathBuf>,
 }
@@ -276,6 +278,18 @@ fn run_plan(opts: RunOpts) -> anyhow::Result<()> {
         reuse::copy(sources, &opts.out)?;
         for (id, from) in &sources.found {
             eprintln!("rili: {id}: learning taken from {}", from.display());
+        }
+        for (id, from, n) in &sources.carried {
+            eprintln!(
+                "rili: {id}: learning carries on from the {n} interactions of {}",
+                from.display()
+            );
+        }
+        for (id, from) in &sources.no_end {
+            eprintln!(
+                "rili: {id}: {} has no end.bin to carry on from (it finished before runs kept one), so it learns here from the start",
+                from.display()
+            );
         }
         for id in &sources.unfinished {
             eprintln!(

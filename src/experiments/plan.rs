@@ -351,6 +351,16 @@ impl RunSpec {
         learned(self) == learned(other)
     }
 
+    /// True when `shorter` learns what this run learns, over fewer interactions: its learning
+    /// is the first part of this run's, which can carry on from where it ended.
+    pub fn carries_on(&self, shorter: &RunSpec) -> bool {
+        shorter.interactions < self.interactions
+            && self.learns_as(&RunSpec {
+                interactions: self.interactions,
+                ..shorter.clone()
+            })
+    }
+
     /// Learning interactions plus those of the phases after learning.
     pub fn total_interactions(&self) -> u64 {
         self.interactions + self.segments.iter().map(|s| s.interactions).sum::<u64>()
@@ -419,6 +429,23 @@ mod tests {
                 .as_object()
                 .unwrap()
         );
+    }
+
+    #[test]
+    fn a_run_carries_on_from_the_same_learning_over_fewer_interactions_only() {
+        let at = |interactions| {
+            let sizes = Sizes {
+                interactions,
+                ..Sizes::paper()
+            };
+            Plan::new(Experiment::Coordinate, sizes).runs
+        };
+        let (short, long) = (at(10_000), at(30_000));
+        assert!(long[0].carries_on(&short[0]));
+        assert!(!short[0].carries_on(&long[0]), "a longer run cannot serve");
+        assert!(!long[0].carries_on(&long[0]), "the same length is a twin");
+        assert!(!long[0].carries_on(&short[1]), "another method");
+        assert!(!long[0].carries_on(&short[5]), "another seed");
     }
 
     #[test]

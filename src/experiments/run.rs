@@ -6,7 +6,9 @@
 //! phase after learning, and `done.json` once everything is written. While it learns,
 //! `checkpoint.bin` holds the agent, its replay memory, the environment, the generator and the
 //! rows' length so far; a run stopped at any moment continues from there and writes the same
-//! files, byte for byte, as a run never stopped.
+//! files, byte for byte, as a run never stopped. `end.bin` keeps the generator's position and
+//! the running tallies at the end of learning, so that a longer run of the same learning can
+//! carry on from there ([`carry_on`]).
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -37,12 +39,16 @@ pub const SUMMARY_FILE: &str = "summary.json";
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 /// The environment at the end of learning (the partners a Circle-N run met).
 pub const ENV_FILE: &str = "env.bin";
+/// The rest of the learning's state at its end: with `agent.ckpt` and `memory.bin`, what a
+/// longer run of the same learning carries on from.
+pub const END_FILE: &str = "end.bin";
 /// The bound experiment's KL term, measured with the training partners.
 pub const KL_FILE: &str = "kl.json";
 /// Written last: the run is finished.
 pub const DONE_FILE: &str = "done.json";
 
 const MAGIC: &[u8] = b"rili-run-checkpoint v1\n";
+const END_MAGIC: &[u8] = b"rili-run-end v1\n";
 
 /// The file of a phase after learning.
 pub fn segment_file(segment: &Segment) -> String {
@@ -249,12 +255,19 @@ fn learn(
         let csv_len = csv.get_ref().metadata()?.len();
         save(&checkpoint, spec, &sim, &rng, csv_len)?;
     }
+    csv.flush()?;
+    let csv_len = csv.get_ref().metadata()?.len();
     drop(csv);
     let agent = sim.agent().expect("experiment runs learn");
     agent.save(&dir.join(AGENT_FILE))?;
     crate::agents::checkpoint::save_memory(agent.memory(), &dir.join(MEMORY_FILE))?;
     let env_state = sim.env().save_state();
     write_atomic(&dir.join(ENV_FILE), |w| Ok(w.write_all(&env_state)?))?;
+    let end = postcard::to_allocvec(&state(spec, &sim, &rng, csv_len))?;
+    write_atomic(&dir.join(END_FILE), |w| {
+        w.write_all(END_MAGIC)?;
+        Ok(frame(w, &end)?)
+    })?;
     let summary = sim.summary();
     write_atomic(&dir.join(SUMMARY_FILE), |w| {
         w.write_all(serde_json::to_string_pretty(&summary)?.as_bytes())?;
@@ -269,13 +282,7 @@ fn save(
     rng: &SeededRng,
     csv_len: u64,
 ) -> anyhow::Result<()> {
-    let saved = Saved {
-        id: spec.id.clone(),
-        csv_len,
-        rng: RngState::of(rng),
-        env: sim.env().save_state(),
-        progress: sim.progress().clone(),
-    };
+    let saved = state(spec, sim, rng, csv_len);
     let agent = sim.agent().expect("experiment runs learn");
     write_atomic(path, |w| {
         w.write_all(MAGIC)?;
@@ -291,14 +298,92 @@ fn save(
     .with_context(|| format!("writing the checkpoint {}", path.display()))
 }
 
+fn state(spec: &RunSpec, sim: &Simulation, rng: &SeededRng, csv_len: u64) -> Saved {
+    Saved {
+        id: spec.id.clone(),
+        csv_len,
+        rng: RngState::of(rng),
+        env: sim.env().save_state(),
+        progress: sim.progress().clone(),
+    }
+}
+
+/// The interactions a finished learning phase in `dir` played, if it kept its end
+/// (`end.bin`); `None` for one finished before runs kept it.
+pub fn learned_to(dir: &Path) -> anyhow::Result<Option<u64>> {
+    let path = dir.join(END_FILE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let saved = read_end(&path)?;
+    Ok(Some(saved.progress.done))
+}
+
+/// The interactions a checkpoint in `dir` had played when it was taken, if there is one.
+pub fn checkpointed_to(dir: &Path) -> anyhow::Result<Option<u64>> {
+    let path = dir.join(CHECKPOINT_FILE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    Ok(Some(
+        open_saved(&path, MAGIC, CHECKPOINT_KIND)?.1.progress.done,
+    ))
+}
+
+fn read_end(path: &Path) -> anyhow::Result<Saved> {
+    Ok(open_saved(path, END_MAGIC, "the end of a rili learning phase")?.1)
+}
+
+const CHECKPOINT_KIND: &str = "a rili run checkpoint";
+
+/// Opens a file that begins with `magic` and a [`Saved`] state: the state, and the reader at
+/// what follows it.
+fn open_saved(path: &Path, magic: &[u8], kind: &str) -> anyhow::Result<(BufReader<File>, Saved)> {
+    let mut r =
+        BufReader::new(File::open(path).with_context(|| format!("opening {}", path.display()))?);
+    let mut found = vec![0u8; magic.len()];
+    r.read_exact(&mut found)?;
+    ensure!(found == magic, "{} is not {kind}", path.display());
+    let saved = postcard::from_bytes(&read_frame(&mut r)?)?;
+    Ok((r, saved))
+}
+
+/// Makes the finished learning phase in `from` the start of the run `id` in `to`: its rows,
+/// and a checkpoint at its end that [`run`] goes on from, as from any checkpoint. The run then
+/// writes what it writes learning from the start (the learning of a shorter run is the first
+/// part of a longer one's, row for row).
+pub fn carry_on(from: &Path, to: &Path, id: &str) -> anyhow::Result<()> {
+    let mut saved = read_end(&from.join(END_FILE))?;
+    saved.id = id.to_string();
+    let read = |name: &str| {
+        let path = from.join(name);
+        fs::read(&path).with_context(|| format!("reading {}", path.display()))
+    };
+    let (agent, memory) = (read(AGENT_FILE)?, read(MEMORY_FILE)?);
+    let rows = read(INTERACTIONS_FILE)?;
+    ensure!(
+        rows.len() as u64 == saved.csv_len,
+        "{} is not the length its end.bin says ({} bytes, not {})",
+        from.join(INTERACTIONS_FILE).display(),
+        rows.len(),
+        saved.csv_len
+    );
+    // The rows before the checkpoint that names them, so that a copy cut short is never taken.
+    write_atomic(&to.join(INTERACTIONS_FILE), |w| Ok(w.write_all(&rows)?))?;
+    write_atomic(&to.join(CHECKPOINT_FILE), |w| {
+        w.write_all(MAGIC)?;
+        frame(w, &postcard::to_allocvec(&saved)?)?;
+        frame(w, &agent)?;
+        frame(w, &memory)?;
+        Ok(())
+    })
+    .with_context(|| format!("writing the checkpoint in {}", to.display()))
+}
+
 /// Puts the checkpoint's agent, memory, environment and progress into `sim`; returns the
 /// generator and the length of the rows written when it was taken.
 fn restore(path: &Path, spec: &RunSpec, sim: &mut Simulation) -> anyhow::Result<(SeededRng, u64)> {
-    let mut r = BufReader::new(File::open(path)?);
-    let mut magic = vec![0u8; MAGIC.len()];
-    r.read_exact(&mut magic)?;
-    ensure!(magic == MAGIC, "not a rili run checkpoint");
-    let saved: Saved = postcard::from_bytes(&read_frame(&mut r)?)?;
+    let (mut r, saved) = open_saved(path, MAGIC, CHECKPOINT_KIND)?;
     if saved.id != spec.id {
         bail!("it belongs to the run {}, not {}", saved.id, spec.id);
     }

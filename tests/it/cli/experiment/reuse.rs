@@ -87,6 +87,69 @@ fn a_run_learned_in_another_plan_writes_what_it_writes_alone() {
 }
 
 #[test]
+fn a_run_carries_on_from_a_shorter_one_and_writes_what_it_writes_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let circle = ["--env", "circle", "--method", "rili"];
+    let short = dir.path().join("short");
+    rili_ok(&run_args("coordinate", &short, TINY, &circle));
+    let alone = dir.path().join("alone");
+    rili_ok(&run_args("coordinate", &alone, LONGER, &circle));
+
+    let carried = dir.path().join("carried");
+    let source = short.to_str().unwrap();
+    let mut args = circle.to_vec();
+    args.extend(["--learned-in", source]);
+    let out = rili(&run_args("coordinate", &carried, LONGER, &args));
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let from = short.join("runs/circle-rili-s1");
+    assert!(
+        err.contains(&format!(
+            "circle-rili-s1: learning carries on from the 60 interactions of {}",
+            from.display()
+        )),
+        "{err}"
+    );
+    let (a, b) = (
+        alone.join("runs/circle-rili-s1"),
+        carried.join("runs/circle-rili-s1"),
+    );
+    // The 70 rows begin with the 60 of the shorter run, and the frozen phases play the
+    // final model: the same as the run that learned all 70 itself. (`end.bin` holds the
+    // learning's wall time, as `summary.json` does.)
+    for f in [
+        "interactions.csv",
+        "memory.bin",
+        "env.bin",
+        "segment-dynamics-1.csv",
+        "segment-dynamics-4.csv",
+    ] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs from the run that learned alone"
+        );
+    }
+    assert_eq!(summary_without_time(&a), summary_without_time(&b));
+    assert!(!b.join("checkpoint.bin").exists());
+
+    // A shorter run finished before runs kept their end cannot serve: the run learns here
+    // from the start, and says why.
+    std::fs::remove_file(from.join("end.bin")).unwrap();
+    let again = dir.path().join("again");
+    let out = rili(&run_args("coordinate", &again, LONGER, &args));
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("circle-rili-s1: ") && err.contains("has no end.bin to carry on from"),
+        "{err}"
+    );
+    assert_eq!(
+        read(&a.join("interactions.csv")),
+        read(&again.join("runs/circle-rili-s1/interactions.csv"))
+    );
+}
+
+#[test]
 fn a_source_that_cannot_serve_is_refused_and_nothing_is_made() {
     let dir = tempfile::tempdir().unwrap();
     let coordinate = circle_n_source(dir.path(), "sac");
@@ -97,11 +160,20 @@ fn a_source_that_cannot_serve_is_refused_and_nothing_is_made() {
         err.contains("--learned-in") && err.contains("holds no plan"),
         "{err}"
     );
-    // A plan at other sizes: none of its runs learns what these runs learn.
-    let err = refused(&target, LONGER, &coordinate);
+    // A plan of longer runs: none of its runs learns what these runs learn, or their first
+    // part (it keeps the model at its own end only).
+    let shorter = [
+        "--seeds",
+        "1",
+        "--interactions",
+        "50",
+        "--eval-interactions",
+        "6",
+    ];
+    let err = refused(&target, &shorter, &coordinate);
     assert!(
         err.contains("no run of its plan (coordinate with 60 interactions per run, preset paper)")
-            && err.contains("(remember with 70 interactions, preset paper)"),
+            && err.contains("(remember with 50 interactions, preset paper)"),
         "{err}"
     );
     assert!(!target.exists(), "a refused source creates nothing");
