@@ -51,21 +51,7 @@ fn a_run_learned_in_another_plan_writes_what_it_writes_alone() {
         alone.join("runs/circle-n-rili-s1"),
         reused.join("runs/circle-n-rili-s1"),
     );
-    // The weights' file names its parameters by ids drawn afresh in each process, so the
-    // frozen phases stand for it: they play the same model or differ.
-    for f in [
-        "interactions.csv",
-        "memory.bin",
-        "env.bin",
-        "segment-partner-1.csv",
-        "segment-partner-5.csv",
-    ] {
-        assert!(
-            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
-            "{f} differs from the run that learned alone"
-        );
-    }
-    assert_eq!(summary_without_time(&a), summary_without_time(&b));
+    assert_same_learning(&a, &b, &["partner-1", "partner-5"]);
     // Taken, not learned again: its learning time is the source's to the last digit.
     assert_eq!(
         read(&taken.join("summary.json")),
@@ -117,19 +103,7 @@ fn a_run_carries_on_from_a_shorter_one_and_writes_what_it_writes_alone() {
     // The 70 rows begin with the 60 of the shorter run, and the frozen phases play the
     // final model: the same as the run that learned all 70 itself. (`end.bin` holds the
     // learning's wall time, as `summary.json` does.)
-    for f in [
-        "interactions.csv",
-        "memory.bin",
-        "env.bin",
-        "segment-dynamics-1.csv",
-        "segment-dynamics-4.csv",
-    ] {
-        assert!(
-            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
-            "{f} differs from the run that learned alone"
-        );
-    }
-    assert_eq!(summary_without_time(&a), summary_without_time(&b));
+    assert_same_learning(&a, &b, &["dynamics-1", "dynamics-4"]);
     assert!(!b.join("checkpoint.bin").exists());
 
     // A shorter run finished before runs kept their end cannot serve: the run learns here
@@ -196,6 +170,24 @@ fn a_source_that_cannot_serve_is_refused_and_nothing_is_made() {
     let err = refused(&target, TINY, &target);
     assert!(err.contains("is the --out directory itself"), "{err}");
     assert_eq!(read(&target.join("runs/circle-n-sac-s1/done.json")), before);
+}
+
+/// Asserts that the run in `b` learned what the run in `a` learned alone: the same rows,
+/// memory, environment, summary (less its time) and phases after learning named `segments`.
+/// The weights' file names its parameters by ids drawn afresh in each process, so the frozen
+/// phases stand for it: they play the same model or differ.
+fn assert_same_learning(a: &Path, b: &Path, segments: &[&str]) {
+    let files = ["interactions.csv", "memory.bin", "env.bin"]
+        .map(String::from)
+        .into_iter()
+        .chain(segments.iter().map(|s| format!("segment-{s}.csv")));
+    for f in files {
+        assert!(
+            std::fs::read(a.join(&f)).unwrap() == std::fs::read(b.join(&f)).unwrap(),
+            "{f} differs from the run that learned alone"
+        );
+    }
+    assert_eq!(summary_without_time(a), summary_without_time(b));
 }
 
 /// `rili experiment run remember` of SAC into `target` at `sizes`, learned in `source`: its
