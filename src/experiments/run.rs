@@ -282,17 +282,21 @@ fn save(
     rng: &SeededRng,
     csv_len: u64,
 ) -> anyhow::Result<()> {
-    let saved = state(spec, sim, rng, csv_len);
     let agent = sim.agent().expect("experiment runs learn");
+    let mut agent_bytes = Vec::new();
+    agent.write_to(&mut agent_bytes)?;
+    let mut memory = Vec::new();
+    write_memory(agent.memory(), &mut memory)?;
+    write_checkpoint(path, &state(spec, sim, rng, csv_len), &agent_bytes, &memory)
+}
+
+/// The checkpoint's layout: [`MAGIC`], then the state, the agent and its memory, a frame each.
+fn write_checkpoint(path: &Path, saved: &Saved, agent: &[u8], memory: &[u8]) -> anyhow::Result<()> {
     write_atomic(path, |w| {
         w.write_all(MAGIC)?;
-        frame(w, &postcard::to_allocvec(&saved)?)?;
-        let mut bytes = Vec::new();
-        agent.write_to(&mut bytes)?;
-        frame(w, &bytes)?;
-        bytes.clear();
-        write_memory(agent.memory(), &mut bytes)?;
-        frame(w, &bytes)?;
+        frame(w, &postcard::to_allocvec(saved)?)?;
+        frame(w, agent)?;
+        frame(w, memory)?;
         Ok(())
     })
     .with_context(|| format!("writing the checkpoint {}", path.display()))
@@ -370,14 +374,7 @@ pub fn carry_on(from: &Path, to: &Path, id: &str) -> anyhow::Result<()> {
     );
     // The rows before the checkpoint that names them, so that a copy cut short is never taken.
     write_atomic(&to.join(INTERACTIONS_FILE), |w| Ok(w.write_all(&rows)?))?;
-    write_atomic(&to.join(CHECKPOINT_FILE), |w| {
-        w.write_all(MAGIC)?;
-        frame(w, &postcard::to_allocvec(&saved)?)?;
-        frame(w, &agent)?;
-        frame(w, &memory)?;
-        Ok(())
-    })
-    .with_context(|| format!("writing the checkpoint in {}", to.display()))
+    write_checkpoint(&to.join(CHECKPOINT_FILE), &saved, &agent, &memory)
 }
 
 /// Puts the checkpoint's agent, memory, environment and progress into `sim`; returns the
