@@ -8,6 +8,7 @@ use std::sync::Once;
 
 use anyhow::Context;
 use plotters::coord::Shift;
+use plotters::element::ComposedElement;
 use plotters::prelude::*;
 
 /// The embedded font.
@@ -95,6 +96,20 @@ pub struct Reference {
     pub y: f64,
     /// Colour.
     pub color: RGBColor,
+}
+
+/// A stroke between two points in pixels.
+type Stroke = PathElement<(i32, i32)>;
+
+/// A legend's sample of a dashed line, 24 pixels long from `at` and broken in the middle, so
+/// that a dashed curve and a solid one of the same colour tell apart.
+fn dashed_sample<DB: DrawingBackend>(
+    at: (i32, i32),
+    style: ShapeStyle,
+) -> ComposedElement<(i32, i32), DB, Stroke, Stroke> {
+    EmptyElement::at(at)
+        + PathElement::new(vec![(0, 0), (9, 0)], style)
+        + PathElement::new(vec![(15, 0), (24, 0)], style)
 }
 
 /// A line chart.
@@ -292,25 +307,26 @@ where
             ))
             .map_err(err)?
             .label(&r.label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-            });
+            .legend(move |at| dashed_sample(at, color.stroke_width(2)));
     }
     for s in &c.series {
         let color = s.color;
         let style = color.stroke_width(2);
-        let drawn = if s.dashed {
+        if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(s.points.clone(), 8, 6, style))
                 .map_err(err)?
+                .label(&s.label)
+                .legend(move |at| dashed_sample(at, color.stroke_width(3)));
         } else {
             chart
                 .draw_series(LineSeries::new(s.points.clone(), style))
                 .map_err(err)?
-        };
-        drawn.label(&s.label).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-        });
+                .label(&s.label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+                });
+        }
         if s.markers {
             chart
                 .draw_series(s.points.iter().map(|&p| Circle::new(p, 5, color.filled())))
@@ -496,6 +512,53 @@ mod tests {
         assert!(
             at(size + 1) + 32 > SIZE.0,
             "{size} is not the largest that fits"
+        );
+    }
+
+    #[test]
+    fn a_dashed_curve_has_a_broken_sample_in_the_legend_and_a_solid_one_an_unbroken() {
+        let series = |label: &str, dashed| Series {
+            label: label.into(),
+            color: method_color("rili"),
+            points: vec![(50.0, -900.0), (150.0, -700.0)],
+            err: None,
+            dashed,
+            markers: false,
+        };
+        let chart = LineChart {
+            series: vec![series("RILI paper", true), series("RILI fast", false)],
+            references: vec![Reference {
+                label: "greedy".into(),
+                y: -800.0,
+                color: BLACK,
+            }],
+            ..Default::default()
+        };
+        let svg = line_chart_svg(&chart).unwrap();
+        // The legend's rows are the references', then the series', each in its order: a
+        // dashed sample is two strokes from x to x + 24 with a gap between, a solid one a stroke.
+        let strokes: Vec<(i32, i32)> = svg
+            .split("<polyline")
+            .skip(1)
+            .filter_map(|tag| {
+                let points = tag.split("points=\"").nth(1)?.split('"').next()?;
+                let xs: Vec<i32> = points
+                    .split_whitespace()
+                    .map(|p| p.split(',').next().unwrap().parse().unwrap())
+                    .collect();
+                (xs.len() == 2).then(|| (xs[0], xs[1]))
+            })
+            .collect();
+        let gaps: Vec<i32> = strokes
+            .windows(2)
+            .filter(|w| w[1].1 - w[0].0 == 24)
+            .map(|w| w[1].0 - w[0].1)
+            .collect();
+        let solid = strokes.iter().filter(|(a, b)| b - a == 24).count();
+        assert_eq!(
+            (gaps.as_slice(), solid),
+            ([6, 6].as_slice(), 1),
+            "{strokes:?}"
         );
     }
 
