@@ -5,6 +5,7 @@ use std::path::Path;
 
 use super::helpers::{csv_rows, rili_ok};
 
+mod committed;
 mod compare;
 mod report;
 mod resume;
