@@ -82,6 +82,13 @@ pub(super) fn fast(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
             }
         }
     }
+    if !presets.series.iter().any(|s| s.dashed) {
+        // A report without the paper's runs (a sweep of `fast` runs alone) says what it draws.
+        presets.title = format!(
+            "Circle, the fast preset ({}, bands ± SE)",
+            seeds_text(report, false)
+        );
+    }
     if !presets.series.is_empty() {
         plot::line_chart(&dir.join("fast-presets"), &presets)?;
         out.push("fast-presets".to_string());
