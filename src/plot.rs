@@ -535,8 +535,8 @@ mod tests {
             ..Default::default()
         };
         let svg = line_chart_svg(&chart).unwrap();
-        // The legend's rows are the references', then the series', each in its order: a
-        // dashed sample is two strokes from x to x + 24 with a gap between, a solid one a stroke.
+        // A dashed sample is two strokes from x to x + 24 with a gap between, a solid one a
+        // single stroke: the reference and the dashed curve give a gap each.
         let strokes: Vec<(i32, i32)> = svg
             .split("<polyline")
             .skip(1)

@@ -43,11 +43,6 @@ pub(super) fn fast(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
         out.push("fast-rili-ablation".to_string());
     }
     let mut presets = LineChart {
-        // Methods have run different numbers of seeds here: the title says "up to".
-        title: format!(
-            "Circle, the paper's settings (dashed) against fast ({}, bands ± SE)",
-            seeds_text(report, false)
-        ),
         x_label: format!("interaction (mean of each {WINDOW})"),
         y_label: "reward per interaction".into(),
         ..LineChart::default()
@@ -82,13 +77,17 @@ pub(super) fn fast(dir: &Path, report: &Report) -> anyhow::Result<Vec<String>> {
             }
         }
     }
-    if !presets.series.iter().any(|s| s.dashed) {
-        // A report without the paper's runs (a sweep of `fast` runs alone) says what it draws.
-        presets.title = format!(
-            "Circle, the fast preset ({}, bands ± SE)",
-            seeds_text(report, false)
-        );
-    }
+    // Methods have run different numbers of seeds here: the title says "up to". A report
+    // without the paper's runs (a sweep of `fast` runs alone) draws no dashed curve.
+    let against = if presets.series.iter().any(|s| s.dashed) {
+        "the paper's settings (dashed) against fast"
+    } else {
+        "the fast preset"
+    };
+    presets.title = format!(
+        "Circle, {against} ({}, bands ± SE)",
+        seeds_text(report, false)
+    );
     if !presets.series.is_empty() {
         plot::line_chart(&dir.join("fast-presets"), &presets)?;
         out.push("fast-presets".to_string());
