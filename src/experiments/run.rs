@@ -284,9 +284,12 @@ fn save(
 ) -> anyhow::Result<()> {
     let agent = sim.agent().expect("experiment runs learn");
     let mut agent_bytes = Vec::new();
-    agent.write_to(&mut agent_bytes)?;
+    agent
+        .write_to(&mut agent_bytes)
+        .with_context(|| format!("serialising the agent for {}", path.display()))?;
     let mut memory = Vec::new();
-    write_memory(agent.memory(), &mut memory)?;
+    write_memory(agent.memory(), &mut memory)
+        .with_context(|| format!("serialising the replay memory for {}", path.display()))?;
     write_checkpoint(path, &state(spec, sim, rng, csv_len), &agent_bytes, &memory)
 }
 
