@@ -58,8 +58,8 @@ pub struct Span {
     pub to: u64,
     /// Mean over the runs.
     pub mean: f64,
-    /// Standard error of that mean (0 for one run).
-    pub se: f64,
+    /// Standard error of that mean; `None` for a group of one run, which has none.
+    pub se: Option<f64>,
 }
 
 /// A group's numbers.
@@ -172,7 +172,7 @@ fn spans(runs: &[Vec<f64>], width: u64) -> Vec<Span> {
                 from,
                 to: (from + width - 1).min(n),
                 mean,
-                se,
+                se: (runs.len() > 1).then_some(se),
             }
         })
         .collect()
@@ -212,7 +212,7 @@ pub fn write(
                     .iter()
                     .map(|s| ((s.from + s.to) as f64 / 2.0, s.mean))
                     .collect(),
-                err: Some(c.windows.iter().map(|s| s.se).collect()),
+                err: Some(c.windows.iter().map(|s| s.se.unwrap_or(0.0)).collect()),
                 dashed: false,
                 markers: false,
             })
@@ -247,7 +247,7 @@ fn write_spans(
                 s.from.to_string(),
                 s.to.to_string(),
                 format!("{:.4}", s.mean),
-                format!("{:.4}", s.se),
+                s.se.map_or_else(String::new, |se| format!("{se:.4}")),
             ])?;
         }
     }
@@ -275,7 +275,11 @@ pub fn table(compared: &[Compared]) -> String {
             } else {
                 format!("{}-{}", s.from, s.to)
             };
-            let _ = writeln!(out, "  {what:>13}  {:9.1} ± {:.1}", s.mean, s.se);
+            match s.se {
+                Some(se) => writeln!(out, "  {what:>13}  {:9.1} ± {se:.1}", s.mean),
+                None => writeln!(out, "  {what:>13}  {:9.1}", s.mean),
+            }
+            .ok();
         }
     }
     out
@@ -301,7 +305,17 @@ mod tests {
         let runs = vec![vec![1.0, 2.0, 3.0, 4.0, 5.0], vec![3.0, 4.0, 5.0, 6.0, 7.0]];
         let s = spans(&runs, 2);
         assert_eq!(s.len(), 3);
-        assert_eq!((s[0].from, s[0].to, s[0].mean, s[0].se), (1, 2, 2.5, 1.0));
+        assert_eq!(
+            (s[0].from, s[0].to, s[0].mean, s[0].se),
+            (1, 2, 2.5, Some(1.0))
+        );
         assert_eq!((s[2].from, s[2].to, s[2].mean), (5, 5, 6.0));
+    }
+
+    #[test]
+    fn one_run_has_no_standard_error() {
+        let s = spans(&[vec![1.0, 2.0, 3.0]], 2);
+        assert_eq!((s[0].mean, s[0].se), (1.5, None));
+        assert_eq!((s[1].mean, s[1].se), (3.0, None));
     }
 }

@@ -72,6 +72,8 @@ fn compare_writes_each_groups_mean_over_its_runs_and_refuses_bad_groups() {
         "{stdout}"
     );
     assert!(stdout.contains("whole run"), "{stdout}");
+    let oracle_lines = stdout.split("Oracle (1 run").nth(1).unwrap();
+    assert!(!oracle_lines.contains('±'), "{stdout}");
 
     // The table: blocks of 10 (the last one 21-25), then the whole run, per group; each the mean
     // over the group's runs of each run's mean, with the standard error.
@@ -96,8 +98,8 @@ fn compare_writes_each_groups_mean_over_its_runs_and_refuses_bad_groups() {
     for row in &table[1..9] {
         let (from, to) = (row[2].parse().unwrap(), row[3].parse().unwrap());
         let got: f64 = row[4].parse().unwrap();
-        let se: f64 = row[5].parse().unwrap();
         if row[0] == "SAC" {
+            let se: f64 = row[5].parse().unwrap();
             assert_eq!(row[1], "2");
             let (a, b) = (mean_of(&sac[0], from, to), mean_of(&sac[1], from, to));
             assert!((got - (a + b) / 2.0).abs() < 1e-3, "{row:?}: {a} {b}");
@@ -106,7 +108,8 @@ fn compare_writes_each_groups_mean_over_its_runs_and_refuses_bad_groups() {
         } else {
             assert_eq!((row[0].as_str(), row[1].as_str()), ("Oracle", "1"));
             assert!((got - mean_of(&oracle, from, to)).abs() < 1e-3, "{row:?}");
-            assert_eq!(se, 0.0);
+            // One run has no standard error: the cell is empty, not 0.
+            assert_eq!(row[5], "", "{row:?}");
         }
     }
     // The figure's points: windows of 5.
