@@ -16,6 +16,7 @@ pub mod planner;
 pub mod preset;
 pub mod rili;
 pub mod sac;
+mod slow;
 mod split;
 
 use std::fmt;
@@ -165,6 +166,16 @@ pub struct AgentConfig {
     /// ranking.
     #[config(default = 0.0)]
     pub reward_centering: f64,
+    /// Representation steps per update, each on a fresh batch of windows (1 as the paper): RILI
+    /// and LILI learn their partner model from more of the memory per interaction.
+    #[config(default = 1)]
+    pub rep_updates: usize,
+    /// Polyak factor of a slow copy of the representation from which the policy and critics
+    /// read their latents (0: they read the representation itself, as the paper). With it the
+    /// latents SAC learns from move by this share of the partner model's change each update,
+    /// as the target critics do with the critics'.
+    #[config(default = 0.0)]
+    pub rep_tau: f64,
     /// Seed of the initial weights.
     #[config(default = 0)]
     pub seed: u64,

@@ -57,6 +57,32 @@ pub(super) enum Representation {
     Lili(Lili),
 }
 
+impl Representation {
+    /// One representation step on `windows`; its loss before the step (`None` without one).
+    fn step(
+        &mut self,
+        windows: &[Vec<&Interaction>],
+        scale: f32,
+        rng: &mut SeededRng,
+        device: &Device,
+    ) -> Option<f32> {
+        match self {
+            Self::Rili(r) => Some(r.update(&window_batch(windows, scale), rng, device)),
+            Self::Lili(l) => Some(l.update(&pair_batch(windows, scale), device)),
+            Self::None => None,
+        }
+    }
+
+    /// Moves the slow copy of the representation, if any, towards it.
+    fn follow(&mut self) {
+        match self {
+            Self::Rili(r) => r.slow.follow(&r.nets),
+            Self::Lili(l) => l.slow.follow(&l.nets),
+            Self::None => {}
+        }
+    }
+}
+
 /// A learning agent: SAC plus the representation of its method, and its replay memory.
 pub struct Agent {
     pub(super) method: Method,
@@ -89,10 +115,12 @@ impl Agent {
                     &device,
                 ),
                 config.rep_lr,
+                config.rep_tau,
             )),
             Method::Lili | Method::Sili => Representation::Lili(Lili::new(
                 LiliNets::new(s, spec.horizon, z, config.rep_hidden, &mut rng, &device),
                 config.rep_lr,
+                config.rep_tau,
             )),
             Method::Sac | Method::Oracle => Representation::None,
         };
@@ -223,8 +251,8 @@ impl Agent {
     /// optimisers, no memory): the study server plans with it while learning goes on.
     pub fn planner(&self) -> Planner {
         let rep = match &self.rep {
-            Representation::Rili(r) => PlannerRep::Rili(r.nets.valid()),
-            Representation::Lili(l) => PlannerRep::Lili(l.nets.valid()),
+            Representation::Rili(r) => PlannerRep::Rili(r.slow.reader(&r.nets)),
+            Representation::Lili(l) => PlannerRep::Lili(l.slow.reader(&l.nets)),
             Representation::None => PlannerRep::None,
         };
         Planner {
@@ -290,7 +318,9 @@ impl Agent {
         self.memory.len() > self.config.learn_after && self.memory.windows() > 0
     }
 
-    /// One representation step and one SAC step on freshly sampled windows.
+    /// `rep_updates` representation steps, the first on the windows SAC learns from and the
+    /// others on fresh ones, and one SAC step (with `critic_updates` − 1 more critic steps) on
+    /// freshly sampled windows.
     ///
     /// Returns `None`, doing nothing, while the agent is not [`Agent::ready`]. The calling
     /// thread flushes subnormal floats to zero from then on ([`flush_subnormals`]).
@@ -301,13 +331,12 @@ impl Agent {
         flush_subnormals();
         let windows = self.memory.sample(self.config.batch_windows, rng);
         let scale = self.config.rep_reward_scale as f32;
-        let representation = match &mut self.rep {
-            Representation::Rili(r) => {
-                Some(r.update(&window_batch(&windows, scale), rng, &self.device))
-            }
-            Representation::Lili(l) => Some(l.update(&pair_batch(&windows, scale), &self.device)),
-            Representation::None => None,
-        };
+        let representation = self.rep.step(&windows, scale, rng, &self.device);
+        for _ in 1..self.config.rep_updates {
+            let windows = self.memory.sample(self.config.batch_windows, rng);
+            self.rep.step(&windows, scale, rng, &self.device);
+        }
+        self.rep.follow();
         let latents = self.latents(&windows, rng);
         let transitions = self.transitions(&windows, &latents);
         let sac = self.sac.update(&transitions, rng);
@@ -335,7 +364,7 @@ impl Agent {
             Representation::Rili(r) => {
                 // Interaction 5's latent from τ1..τ4, the next interaction's from τ2..τ5.
                 let taus = window_batch(windows, scale).taus;
-                let nets = r.nets.valid();
+                let nets = r.slow.reader(&r.nets);
                 let tau_dim = taus.len() / (b * rili::WINDOW);
                 let z = nets.strategies(matrix(taus, b * rili::WINDOW, tau_dim, &inner));
                 let zd = z.dims()[1];
@@ -355,7 +384,11 @@ impl Agent {
                     w[1].tau_into(&mut taus, scale);
                 }
                 let tau_dim = taus.len() / (2 * b);
-                values(l.nets.valid().encode(matrix(taus, 2 * b, tau_dim, &inner)))
+                values(
+                    l.slow
+                        .reader(&l.nets)
+                        .encode(matrix(taus, 2 * b, tau_dim, &inner)),
+                )
             }
             Representation::None => Vec::new(),
         }

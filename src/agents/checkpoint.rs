@@ -3,8 +3,8 @@
 //!
 //! Layout: the magic line, then frames of `u64` little-endian length + bytes: a JSON header,
 //! then burnpack records (actor, critics, target critics, their two Adam states, for RILI,
-//! LILI and SILI the representation networks and their Adam state, and with a learned α its
-//! logarithm and Adam state).
+//! LILI and SILI the representation networks, their Adam state and with `rep_tau` their slow
+//! copy, and with a learned α its logarithm and Adam state).
 
 use std::fs::{self, File};
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -188,10 +188,16 @@ impl Agent {
             Representation::Rili(r) => {
                 frames.push(record(&r.nets)?);
                 frames.push(bytes_of(r.opt.into_bytes())?);
+                if let Some(slow) = r.slow.copy() {
+                    frames.push(record(slow)?);
+                }
             }
             Representation::Lili(l) => {
                 frames.push(record(&l.nets)?);
                 frames.push(bytes_of(l.opt.into_bytes())?);
+                if let Some(slow) = l.slow.copy() {
+                    frames.push(record(slow)?);
+                }
             }
             Representation::None => {}
         }
@@ -252,10 +258,12 @@ impl Agent {
             Representation::Rili(x) => {
                 x.nets = load_module(x.nets.clone(), read_frame(r)?)?;
                 x.opt = optimizer(read_frame(r)?)?;
+                x.slow.load(|slow| load_module(slow, read_frame(r)?))?;
             }
             Representation::Lili(x) => {
                 x.nets = load_module(x.nets.clone(), read_frame(r)?)?;
                 x.opt = optimizer(read_frame(r)?)?;
+                x.slow.load(|slow| load_module(slow, read_frame(r)?))?;
             }
             Representation::None => {}
         }

@@ -10,6 +10,7 @@ use burn::prelude::*;
 
 use super::adam::adam;
 use super::nets::{Activation, Mlp, matrix};
+use super::slow::SlowCopy;
 
 /// Interactions per training window: the previous one and the one it predicts.
 pub const WINDOW: usize = 2;
@@ -77,14 +78,18 @@ impl LiliNets {
 pub struct Lili {
     /// The networks.
     pub nets: LiliNets,
+    /// The slow copy the policy and critics read their latents from (`rep_tau` > 0).
+    pub(super) slow: SlowCopy<LiliNets>,
     pub(super) opt: ModuleOptimizer,
     lr: f64,
 }
 
 impl Lili {
-    /// Fresh networks and optimiser.
-    pub fn new(nets: LiliNets, lr: f64) -> Self {
+    /// Fresh networks and optimiser; with `tau` > 0 a slow copy that follows the networks by
+    /// that share each update.
+    pub fn new(nets: LiliNets, lr: f64, tau: f64) -> Self {
         Self {
+            slow: SlowCopy::new(&nets, tau),
             nets,
             opt: adam(),
             lr,

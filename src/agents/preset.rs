@@ -66,7 +66,7 @@ impl Preset {
 
 impl AgentConfig {
     /// The keys only a partner model reads (see [`super::Method::has_representation`]).
-    pub const REPRESENTATION_KEYS: [&'static str; 8] = [
+    pub const REPRESENTATION_KEYS: [&'static str; 10] = [
         "z_dim",
         "p_dim",
         "rep_hidden",
@@ -75,6 +75,8 @@ impl AgentConfig {
         "sili_beta",
         "sili_scale",
         "latent_means",
+        "rep_updates",
+        "rep_tau",
     ];
 
     /// The keys whose values differ from `base`'s, with this configuration's values: the
@@ -117,10 +119,17 @@ impl AgentConfig {
         for (key, value) in [
             ("critic_updates", config.critic_updates),
             ("n_step", config.n_step),
+            ("rep_updates", config.rep_updates),
         ] {
             if value == 0 {
                 return Err(format!("{key} must be at least 1, not 0"));
             }
+        }
+        if !(0.0..=1.0).contains(&config.rep_tau) {
+            return Err(format!(
+                "rep_tau must lie between 0 and 1, not {}",
+                config.rep_tau
+            ));
         }
         Ok(config)
     }
@@ -167,6 +176,8 @@ mod tests {
             "n_step",
             "latent_means",
             "reward_centering",
+            "rep_updates",
+            "rep_tau",
         ] {
             assert!(old.as_object_mut().unwrap().remove(key).is_some(), "{key}");
         }
@@ -237,12 +248,19 @@ mod tests {
             .with_overrides(wrong.as_object().unwrap())
             .unwrap_err();
         assert!(err.contains("wrong type"), "{err}");
-        for key in ["critic_updates", "n_step"] {
+        for key in ["critic_updates", "n_step", "rep_updates"] {
             let zero = serde_json::json!({ key: 0 });
             let err = AgentConfig::new()
                 .with_overrides(zero.as_object().unwrap())
                 .unwrap_err();
             assert_eq!(err, format!("{key} must be at least 1, not 0"));
+        }
+        for tau in [-0.1, 1.5] {
+            let out = serde_json::json!({ "rep_tau": tau });
+            let err = AgentConfig::new()
+                .with_overrides(out.as_object().unwrap())
+                .unwrap_err();
+            assert_eq!(err, format!("rep_tau must lie between 0 and 1, not {tau}"));
         }
     }
 
@@ -297,7 +315,9 @@ mod tests {
             .with_critic_updates(2)
             .with_rep_reward_scale(0.01)
             .with_sac_reward_scale(0.01)
-            .with_reward_centering(0.01);
+            .with_reward_centering(0.01)
+            .with_rep_updates(2)
+            .with_rep_tau(0.05);
         for method in [Method::Rili, Method::Lili, Method::Oracle] {
             let (mut a, mut rng) = filled(method, config.clone(), 60);
             assert_eq!(a.sac.alpha(), 0.2f32.ln().exp());

@@ -11,6 +11,7 @@ use burn::prelude::*;
 
 use super::adam::adam;
 use super::nets::{Activation, Mlp, matrix, normal};
+use super::slow::SlowCopy;
 
 /// Interactions per training window: four to encode, the fifth to forecast.
 pub const WINDOW: usize = 5;
@@ -180,14 +181,18 @@ impl RiliNets {
 pub struct Rili {
     /// The networks.
     pub nets: RiliNets,
+    /// The slow copy the policy and critics read their latents from (`rep_tau` > 0).
+    pub(super) slow: SlowCopy<RiliNets>,
     pub(super) opt: ModuleOptimizer,
     lr: f64,
 }
 
 impl Rili {
-    /// Fresh networks and optimiser.
-    pub fn new(nets: RiliNets, lr: f64) -> Self {
+    /// Fresh networks and optimiser; with `tau` > 0 a slow copy that follows the networks by
+    /// that share each update.
+    pub fn new(nets: RiliNets, lr: f64, tau: f64) -> Self {
         Self {
+            slow: SlowCopy::new(&nets, tau),
             nets,
             opt: adam(),
             lr,

@@ -6,7 +6,7 @@
 //! by the spec, and ReLU is several times faster in burn 0.22).
 
 mod networks;
-mod polyak;
+pub(super) mod polyak;
 mod two_threads;
 
 use crate::rng::SeededRng;

@@ -310,3 +310,77 @@ fn rili_with_latent_means_gives_one_latent_per_history_and_draws_nothing() {
         }
     }
 }
+
+#[test]
+fn the_slow_copy_of_the_representation_follows_it_by_rep_tau() {
+    // One update from the same memory and generator: the representation learns the same with
+    // any `rep_tau` (the copy draws nothing), and the policy reads the copy. With 1 the copy is
+    // the networks; with 0.05 it lies 5% of the way from the initial networks to them.
+    for method in [Method::Rili, Method::Lili] {
+        let at = |tau: f64| {
+            let (mut a, mut rng) = filled_with(method, small().with_rep_tau(tau), 60);
+            let before = a.planner();
+            a.update(&mut rng).expect("ready");
+            (a, before)
+        };
+        let (plain, _) = at(0.0);
+        let (whole, _) = at(1.0);
+        let (slow, before) = at(0.05);
+        let nets = |a: &Agent| match &a.rep {
+            Representation::Rili(r) => params(&r.nets),
+            Representation::Lili(l) => params(&l.nets),
+            Representation::None => unreachable!(),
+        };
+        let read = |a: &Agent| match &a.rep {
+            Representation::Rili(r) => params(&r.slow.reader(&r.nets)),
+            Representation::Lili(l) => params(&l.slow.reader(&l.nets)),
+            Representation::None => unreachable!(),
+        };
+        assert_eq!(nets(&plain), nets(&whole), "{method}");
+        assert_eq!(nets(&plain), nets(&slow), "{method}");
+        assert_eq!(read(&plain), nets(&plain), "{method}");
+        assert_eq!(read(&whole), nets(&whole), "{method}");
+        let start = match &before.rep {
+            super::planner::PlannerRep::Rili(n) => params(n),
+            super::planner::PlannerRep::Lili(n) => params(n),
+            super::planner::PlannerRep::None => unreachable!(),
+        };
+        let (now, copy) = (nets(&slow), read(&slow));
+        let mut moved = 0;
+        for ((x0, x1), c) in start
+            .iter()
+            .flatten()
+            .zip(now.iter().flatten())
+            .zip(copy.iter().flatten())
+        {
+            let expected = 0.95 * x0 + 0.05 * x1;
+            assert!((c - expected).abs() <= 1e-6, "{method}: {c} vs {expected}");
+            moved += usize::from(x0 != x1);
+        }
+        assert!(moved > 0, "{method}: the update moved no weight");
+        // The latent the policy reads comes from the copy, not from the networks.
+        let history: Vec<Interaction> = slow.memory.iter().map(|(_, i)| i.clone()).collect();
+        let latent = |a: &Agent| a.latent(&history, &mut SeededRng::seed_from_u64(5));
+        assert_eq!(latent(&plain), latent(&whole), "{method}");
+        assert_ne!(latent(&plain), latent(&slow), "{method}");
+    }
+}
+
+#[test]
+fn more_representation_steps_take_fresh_windows_and_report_the_first_loss() {
+    for method in [Method::Rili, Method::Lili] {
+        let (mut one, mut r1) = filled_with(method, small(), 60);
+        let (mut two, mut r2) = filled_with(method, small().with_rep_updates(2), 60);
+        let (l1, l2) = (one.update(&mut r1).unwrap(), two.update(&mut r2).unwrap());
+        // The first step is the same one; the second moves the networks further.
+        assert_eq!(l1.representation, l2.representation, "{method}");
+        let nets = |a: &Agent| match &a.rep {
+            Representation::Rili(r) => params(&r.nets),
+            Representation::Lili(l) => params(&l.nets),
+            Representation::None => unreachable!(),
+        };
+        assert_ne!(nets(&one), nets(&two), "{method}");
+        // SAC learns on the same windows, with the latents of the further representation.
+        assert_ne!(l1.sac, l2.sac, "{method}");
+    }
+}
