@@ -6,7 +6,7 @@
 //! seeds; its mean needs them to be of one length, and every run compared must be of one
 //! environment where its `summary.json` names it.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -14,7 +14,7 @@ use std::str::FromStr;
 
 use anyhow::{Context, bail};
 
-use super::report::{mean_se, read_rows, window_means};
+use super::report::{Rows, mean_se, read_rows, window_means};
 use super::run::{INTERACTIONS_FILE, SUMMARY_FILE};
 use crate::plot::{self, LineChart, Series, palette};
 
@@ -75,6 +75,26 @@ pub struct Compared {
     pub windows: Vec<Span>,
     /// The table's columns: each block of `every` interactions, then the whole run.
     pub blocks: Vec<Span>,
+    /// Each run's partners over its last block of `every` interactions.
+    pub partners: Vec<PartnerSpan>,
+}
+
+/// The interactions of one run with one partner over a block, and their mean reward: which
+/// partners a block holds differs between runs, and their rewards differ more than runs do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PartnerSpan {
+    /// The run's directory.
+    pub run: PathBuf,
+    /// First interaction of the block.
+    pub from: u64,
+    /// Last interaction of the block.
+    pub to: u64,
+    /// The partner (the `partner` column of `interactions.csv`).
+    pub partner: u64,
+    /// Its interactions in the block.
+    pub interactions: usize,
+    /// Their mean reward.
+    pub mean: f64,
 }
 
 /// Reads every group's runs and aggregates them; an error names the first thing wrong and
@@ -103,8 +123,14 @@ pub fn compare(groups: &[Group], window: u64, every: u64) -> anyhow::Result<Vec<
                     None => env = Some((e, dir.clone())),
                 }
             }
-            runs.push(rewards(dir)?);
+            runs.push(rows(dir)?);
         }
+        let partners = runs
+            .iter()
+            .zip(&group.dirs)
+            .flat_map(|(rows, dir)| partner_spans(rows, dir, every))
+            .collect();
+        let runs: Vec<Vec<f64>> = runs.into_iter().map(|r| r.rewards).collect();
         let n = runs[0].len();
         if let Some((j, other)) = runs.iter().enumerate().find(|(_, r)| r.len() != n) {
             bail!(
@@ -124,6 +150,7 @@ pub fn compare(groups: &[Group], window: u64, every: u64) -> anyhow::Result<Vec<
             interactions: n as u64,
             windows: spans(&runs, window),
             blocks,
+            partners,
         });
     }
     Ok(out)
@@ -141,7 +168,7 @@ fn run_env(dir: &Path) -> anyhow::Result<Option<String>> {
     Ok(summary["env"].as_str().map(str::to_string))
 }
 
-fn rewards(dir: &Path) -> anyhow::Result<Vec<f64>> {
+fn rows(dir: &Path) -> anyhow::Result<Rows> {
     let path = dir.join(INTERACTIONS_FILE);
     if !path.exists() {
         bail!(
@@ -150,11 +177,40 @@ fn rewards(dir: &Path) -> anyhow::Result<Vec<f64>> {
             dir.display()
         );
     }
-    let rewards = read_rows(&path)?.rewards;
-    if rewards.is_empty() {
+    let rows = read_rows(&path)?;
+    if rows.rewards.is_empty() {
         bail!("{} holds no interaction yet", path.display());
     }
-    Ok(rewards)
+    Ok(rows)
+}
+
+/// A run's partners over its last block of `every` interactions (the last full one, or the
+/// whole run when it is shorter), in the order of their numbers.
+fn partner_spans(rows: &Rows, dir: &Path, every: u64) -> Vec<PartnerSpan> {
+    let n = rows.rewards.len() as u64;
+    let from = if n >= every {
+        (n / every - 1) * every
+    } else {
+        0
+    };
+    let to = (from + every).min(n);
+    let (from, to) = (from as usize, to as usize);
+    let mut by: BTreeMap<u64, (usize, f64)> = BTreeMap::new();
+    for (p, r) in rows.partners[from..to].iter().zip(&rows.rewards[from..to]) {
+        let e = by.entry(*p).or_default();
+        e.0 += 1;
+        e.1 += r;
+    }
+    by.into_iter()
+        .map(|(partner, (k, sum))| PartnerSpan {
+            run: dir.to_path_buf(),
+            from: from as u64 + 1,
+            to: to as u64,
+            partner,
+            interactions: k,
+            mean: sum / k as f64,
+        })
+        .collect()
 }
 
 /// Mean ± standard error over runs of each block of `width` interactions.
@@ -178,8 +234,9 @@ fn spans(runs: &[Vec<f64>], width: u64) -> Vec<Span> {
         .collect()
 }
 
-/// Writes `dir/name.csv` (the table), `dir/name-windows.csv` (the figure's points) and the
-/// figure `dir/name.{png,svg}`; answers the paths written.
+/// Writes `dir/name.csv` (the table), `dir/name-windows.csv` (the figure's points),
+/// `dir/name-partners.csv` (each run's partners over its last block) and the figure
+/// `dir/name.{png,svg}`; answers the paths written.
 pub fn write(
     dir: &Path,
     name: &str,
@@ -192,6 +249,8 @@ pub fn write(
     let windows = dir.join(format!("{name}-windows.csv"));
     write_spans(&table, compared, |c| c.blocks.as_slice())?;
     write_spans(&windows, compared, |c| c.windows.as_slice())?;
+    let partners = dir.join(format!("{name}-partners.csv"));
+    write_partners(&partners, compared)?;
     let chart = LineChart {
         title: title.to_string(),
         x_label: "interaction".into(),
@@ -219,7 +278,7 @@ pub fn write(
             .collect(),
         ..LineChart::default()
     };
-    let mut paths = vec![table, windows];
+    let mut paths = vec![table, windows, partners];
     paths.extend(plot::line_chart(&dir.join(name), &chart)?);
     Ok(paths)
 }
@@ -229,27 +288,65 @@ fn write_spans(
     compared: &[Compared],
     spans: impl Fn(&Compared) -> &[Span],
 ) -> anyhow::Result<()> {
-    let mut w =
-        csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
-    w.write_record([
+    let header = [
         "label",
         "runs",
         "from",
         "to",
         "mean_reward",
         "standard_error",
-    ])?;
-    for c in compared {
-        for s in spans(c) {
-            w.write_record([
+    ];
+    let rows = compared.iter().flat_map(|c| {
+        spans(c).iter().map(|s| {
+            vec![
                 c.label.clone(),
                 c.runs.to_string(),
                 s.from.to_string(),
                 s.to.to_string(),
                 format!("{:.4}", s.mean),
                 s.se.map_or_else(String::new, |se| format!("{se:.4}")),
-            ])?;
-        }
+            ]
+        })
+    });
+    write_csv(path, &header, rows)
+}
+
+fn write_partners(path: &Path, compared: &[Compared]) -> anyhow::Result<()> {
+    let header = [
+        "label",
+        "run",
+        "from",
+        "to",
+        "partner",
+        "interactions",
+        "mean_reward",
+    ];
+    let rows = compared.iter().flat_map(|c| {
+        c.partners.iter().map(|p| {
+            vec![
+                c.label.clone(),
+                p.run.display().to_string(),
+                p.from.to_string(),
+                p.to.to_string(),
+                p.partner.to_string(),
+                p.interactions.to_string(),
+                format!("{:.4}", p.mean),
+            ]
+        })
+    });
+    write_csv(path, &header, rows)
+}
+
+fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<String>>,
+) -> anyhow::Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
+    w.write_record(header)?;
+    for row in rows {
+        w.write_record(row)?;
     }
     w.flush()
         .with_context(|| format!("writing {}", path.display()))?;
@@ -310,6 +407,25 @@ mod tests {
             (1, 2, 2.5, Some(1.0))
         );
         assert_eq!((s[2].from, s[2].to, s[2].mean), (5, 5, 6.0));
+    }
+
+    #[test]
+    fn a_runs_partners_are_counted_over_its_last_full_block() {
+        let rows = Rows {
+            rewards: vec![-1.0, -2.0, -3.0, -4.0, -5.0, -6.0, -7.0],
+            partners: vec![0, 1, 2, 2, 0, 2, 1],
+        };
+        // Blocks of 3: 1-3, 4-6, then 7 alone; the last full one is 4-6.
+        let got = partner_spans(&rows, Path::new("r"), 3);
+        let seen: Vec<(u64, u64, u64, usize, f64)> = got
+            .iter()
+            .map(|p| (p.from, p.to, p.partner, p.interactions, p.mean))
+            .collect();
+        assert_eq!(seen, [(4, 6, 0, 1, -5.0), (4, 6, 2, 2, -5.0)]);
+        // A run shorter than a block: the whole run.
+        let got = partner_spans(&rows, Path::new("r"), 10);
+        assert_eq!((got[0].from, got[0].to), (1, 7));
+        assert_eq!(got.iter().map(|p| p.interactions).sum::<usize>(), 7);
     }
 
     #[test]

@@ -114,6 +114,46 @@ fn compare_writes_each_groups_mean_over_its_runs_and_refuses_bad_groups() {
     }
     // The figure's points: windows of 5.
     assert_eq!(csv_rows(&out.join("compare-windows.csv")).len(), 1 + 2 * 5);
+    // Each run's partners over its last full block, 11-20: their interactions add up to the
+    // block, and each partner's mean is that of its rows of interactions.csv.
+    let partners = csv_rows(&out.join("compare-partners.csv"));
+    assert_eq!(
+        partners[0],
+        [
+            "label",
+            "run",
+            "from",
+            "to",
+            "partner",
+            "interactions",
+            "mean_reward"
+        ]
+    );
+    for dir in [&sac[0], &sac[1], &oracle] {
+        let mine: Vec<&Vec<String>> = partners[1..]
+            .iter()
+            .filter(|row| row[1] == dir.to_str().unwrap())
+            .collect();
+        assert!(!mine.is_empty(), "{}", dir.display());
+        let count: usize = mine
+            .iter()
+            .map(|row| row[5].parse::<usize>().unwrap())
+            .sum();
+        assert_eq!(count, 10, "{}", dir.display());
+        let rows = csv_rows(&dir.join("interactions.csv"));
+        for row in mine {
+            assert_eq!((row[2].as_str(), row[3].as_str()), ("11", "20"));
+            let of: Vec<f64> = rows[11..21]
+                .iter()
+                .filter(|r| r[1] == row[4])
+                .map(|r| r[2].parse().unwrap())
+                .collect();
+            let got: f64 = row[6].parse().unwrap();
+            let want = of.iter().sum::<f64>() / of.len() as f64;
+            assert_eq!(of.len().to_string(), row[5], "{row:?}");
+            assert!((got - want).abs() < 1e-3, "{row:?}: {want}");
+        }
+    }
     assert!(read(&out.join("compare.svg")).contains("Oracle (1 run)"));
     assert!(std::fs::metadata(out.join("compare.png")).unwrap().len() > 1000);
 
