@@ -117,6 +117,11 @@ impl AgentConfig {
         let config: AgentConfig = serde_json::from_value(merged)
             .map_err(|e| format!("a hyper-parameter has the wrong type: {e}"))?;
         for (key, value) in [
+            ("z_dim", config.z_dim),
+            ("p_dim", config.p_dim),
+            ("rep_hidden", config.rep_hidden),
+            ("sac_hidden", config.sac_hidden),
+            ("batch_windows", config.batch_windows),
             ("critic_updates", config.critic_updates),
             ("n_step", config.n_step),
             ("rep_updates", config.rep_updates),
@@ -124,6 +129,25 @@ impl AgentConfig {
             if value == 0 {
                 return Err(format!("{key} must be at least 1, not 0"));
             }
+        }
+        for (key, value) in [("rep_lr", config.rep_lr), ("sac_lr", config.sac_lr)] {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(format!("{key} must be a positive number, not {value}"));
+            }
+        }
+        // Target critics that never move (tau 0) learn nothing; a slow copy at 0 is none.
+        if !(config.tau > 0.0 && config.tau <= 1.0) {
+            return Err(format!(
+                "tau must lie above 0 and at most 1, not {}",
+                config.tau
+            ));
+        }
+        // Returns are never cut at an interaction's end, so γ = 1 would sum without end.
+        if !(0.0..1.0).contains(&config.gamma) {
+            return Err(format!(
+                "gamma must be at least 0 and below 1, not {}",
+                config.gamma
+            ));
         }
         if !(0.0..=1.0).contains(&config.rep_tau) {
             return Err(format!(
@@ -248,7 +272,16 @@ mod tests {
             .with_overrides(wrong.as_object().unwrap())
             .unwrap_err();
         assert!(err.contains("wrong type"), "{err}");
-        for key in ["critic_updates", "n_step", "rep_updates"] {
+        for key in [
+            "z_dim",
+            "p_dim",
+            "rep_hidden",
+            "sac_hidden",
+            "batch_windows",
+            "critic_updates",
+            "n_step",
+            "rep_updates",
+        ] {
             let zero = serde_json::json!({ key: 0 });
             let err = AgentConfig::new()
                 .with_overrides(zero.as_object().unwrap())
@@ -262,6 +295,40 @@ mod tests {
                 .unwrap_err();
             assert_eq!(err, format!("rep_tau must lie between 0 and 1, not {tau}"));
         }
+        for gamma in [-0.1, 1.0] {
+            let out = serde_json::json!({ "gamma": gamma });
+            let err = AgentConfig::new()
+                .with_overrides(out.as_object().unwrap())
+                .unwrap_err();
+            assert_eq!(
+                err,
+                format!("gamma must be at least 0 and below 1, not {gamma}")
+            );
+        }
+        for tau in [0.0, -0.1, 1.5] {
+            let out = serde_json::json!({ "tau": tau });
+            let err = AgentConfig::new()
+                .with_overrides(out.as_object().unwrap())
+                .unwrap_err();
+            assert_eq!(
+                err,
+                format!("tau must lie above 0 and at most 1, not {tau}")
+            );
+        }
+        for key in ["rep_lr", "sac_lr"] {
+            for lr in [0.0, -0.001] {
+                let out = serde_json::json!({ key: lr });
+                let err = AgentConfig::new()
+                    .with_overrides(out.as_object().unwrap())
+                    .unwrap_err();
+                assert_eq!(err, format!("{key} must be a positive number, not {lr}"));
+            }
+        }
+        let edge = serde_json::json!({"tau": 1.0, "gamma": 0.0, "rep_tau": 1.0});
+        let config = AgentConfig::new()
+            .with_overrides(edge.as_object().unwrap())
+            .expect("the ends of the ranges are allowed");
+        assert_eq!((config.tau, config.gamma, config.rep_tau), (1.0, 0.0, 1.0));
     }
 
     #[test]

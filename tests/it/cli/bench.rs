@@ -178,6 +178,7 @@ fn bench_update_refuses_an_agent_config_with_an_unknown_or_zero_key() {
     for (text, named) in [
         (r#"{"critic_update": 2}"#, "critic_update"),
         (r#"{"n_step": 0}"#, "n_step must be at least 1"),
+        (r#"{"tau": 0}"#, "tau must lie above 0 and at most 1"),
     ] {
         let file = dir.path().join("bad.json");
         std::fs::write(&file, text).unwrap();
