@@ -272,6 +272,11 @@ mod tests {
             .with_overrides(wrong.as_object().unwrap())
             .unwrap_err();
         assert!(err.contains("wrong type"), "{err}");
+        let refused = |overrides: serde_json::Value| {
+            AgentConfig::new()
+                .with_overrides(overrides.as_object().unwrap())
+                .unwrap_err()
+        };
         for key in [
             "z_dim",
             "p_dim",
@@ -282,47 +287,29 @@ mod tests {
             "n_step",
             "rep_updates",
         ] {
-            let zero = serde_json::json!({ key: 0 });
-            let err = AgentConfig::new()
-                .with_overrides(zero.as_object().unwrap())
-                .unwrap_err();
+            let err = refused(serde_json::json!({ key: 0 }));
             assert_eq!(err, format!("{key} must be at least 1, not 0"));
         }
-        for tau in [-0.1, 1.5] {
-            let out = serde_json::json!({ "rep_tau": tau });
-            let err = AgentConfig::new()
-                .with_overrides(out.as_object().unwrap())
-                .unwrap_err();
-            assert_eq!(err, format!("rep_tau must lie between 0 and 1, not {tau}"));
+        let mut out_of_range = Vec::new();
+        for v in [-0.1, 1.5] {
+            let expected = format!("rep_tau must lie between 0 and 1, not {v}");
+            out_of_range.push(("rep_tau", v, expected));
         }
-        for gamma in [-0.1, 1.0] {
-            let out = serde_json::json!({ "gamma": gamma });
-            let err = AgentConfig::new()
-                .with_overrides(out.as_object().unwrap())
-                .unwrap_err();
-            assert_eq!(
-                err,
-                format!("gamma must be at least 0 and below 1, not {gamma}")
-            );
+        for v in [-0.1, 1.0] {
+            let expected = format!("gamma must be at least 0 and below 1, not {v}");
+            out_of_range.push(("gamma", v, expected));
         }
-        for tau in [0.0, -0.1, 1.5] {
-            let out = serde_json::json!({ "tau": tau });
-            let err = AgentConfig::new()
-                .with_overrides(out.as_object().unwrap())
-                .unwrap_err();
-            assert_eq!(
-                err,
-                format!("tau must lie above 0 and at most 1, not {tau}")
-            );
+        for v in [0.0, -0.1, 1.5] {
+            let expected = format!("tau must lie above 0 and at most 1, not {v}");
+            out_of_range.push(("tau", v, expected));
         }
         for key in ["rep_lr", "sac_lr"] {
-            for lr in [0.0, -0.001] {
-                let out = serde_json::json!({ key: lr });
-                let err = AgentConfig::new()
-                    .with_overrides(out.as_object().unwrap())
-                    .unwrap_err();
-                assert_eq!(err, format!("{key} must be a positive number, not {lr}"));
+            for v in [0.0, -0.001] {
+                out_of_range.push((key, v, format!("{key} must be a positive number, not {v}")));
             }
+        }
+        for (key, value, expected) in out_of_range {
+            assert_eq!(refused(serde_json::json!({ key: value })), expected);
         }
         let edge = serde_json::json!({"tau": 1.0, "gamma": 0.0, "rep_tau": 1.0});
         let config = AgentConfig::new()
