@@ -135,7 +135,8 @@ impl AgentConfig {
                 return Err(format!("{key} must be a positive number, not {value}"));
             }
         }
-        // Target critics that never move (tau 0) learn nothing; a slow copy at 0 is none.
+        // At tau 0 the target critics would keep their first weights for good (a `rep_tau` of 0,
+        // by contrast, means no slow copy at all).
         if !(config.tau > 0.0 && config.tau <= 1.0) {
             return Err(format!(
                 "tau must lie above 0 and at most 1, not {}",
